@@ -169,33 +169,82 @@ def model():
     return random_model(np.random.default_rng(3))
 
 
-def test_skate_of_a_foot_held_still_is_zero(model):
-    n = 40
+def _standing(n):
     q = np.zeros((n, 9))
     q[:, 1] = 1.0
+    return q
+
+
+def test_skate_of_a_foot_held_still_is_zero(model):
+    n = 40
+    q = _standing(n)
     q[:, 6:9] = 0.3 * np.sin(np.linspace(0, 3, n))[:, None]  # left leg swings
     contact = np.zeros((n, 2), dtype=bool)
     contact[:, 0] = True
-    np.testing.assert_allclose(foot_skate(model, q, contact), [0.0], atol=1e-12)
+    floor = estimate_floor(model, q)
+    np.testing.assert_allclose(foot_skate(model, q, contact, floor), [0.0], atol=1e-12)
     # A foot dragged forward at v over its stance skates v (n - 1) / rate.
     q[:, 0] = 0.8 * np.arange(n) / RATE
-    np.testing.assert_allclose(foot_skate(model, q, contact), [0.8 * (n - 1) / RATE], rtol=1e-12)
+    np.testing.assert_allclose(foot_skate(model, q, contact, floor), [0.8 * (n - 1) / RATE], rtol=1e-12)
+
+
+def _rolling(model, n, centre, turn):
+    """The right foot turning by ``turn`` rad about the floor point ``centre`` (x, floor)."""
+    from animuscle.skeleton import segment_kinematics
+
+    q = _standing(n)
+    theta = np.linspace(0.0, turn, n)
+    q[:, 5] = theta  # hip and knee straight, HAT upright: the foot turns by theta
+    ankle0 = segment_kinematics(model, q[:1]).origin[0, 3]
+    c, s = np.cos(theta), np.sin(theta)
+    r = ankle0 - centre
+    ankle = centre + np.stack([c * r[0] - s * r[1], s * r[0] + c * r[1]], 1)
+    q[:, :2] += ankle - ankle0
+    return q
+
+
+@pytest.mark.parametrize("where", ["heel", "toe", "ahead"])
+def test_a_foot_rolling_on_the_floor_does_not_skate(model, where):
+    """Rotation about a floor point (heel rocker, forefoot rocker, a point ahead of the
+    toes) moves no floor-height point of the foot, to second order in the step."""
+    from animuscle.skeleton import segment_kinematics
+    from animuscle.skeleton.contact import foot_points
+
+    n, turn = 50, -0.5
+    q0 = _standing(1)
+    heel, toe = (p[0, 0] for p in foot_points(model, segment_kinematics(model, q0)))
+    floor = min(heel[1], toe[1]) - 0.01
+    x = {"heel": heel[0], "toe": toe[0], "ahead": toe[0] + 0.1}[where]
+    q = _rolling(model, n, np.array([x, floor]), turn)
+    contact = np.zeros((n, 2), dtype=bool)
+    contact[:, 0] = True
+    heights = np.full((2, 2), floor + 1.0)  # count every frame as down
+    rolled = foot_skate(model, q, contact, floor, heights)[0]
+    # The same turn about a point 5 cm above the floor slides the sole 5 cm x 0.5 rad.
+    q_high = _rolling(model, n, np.array([x, floor + 0.05]), turn)
+    slid = foot_skate(model, q_high, contact, floor, heights)[0]
+    # Per frame the sampled rotation leaves (1 - cos dθ) |x_P - x| of the foot's floor point
+    # P (under the ankle, within 0.3 m of the centre): second order in the step dθ.
+    step = abs(turn) / (n - 1)
+    second_order = (n - 1) * 0.5 * step**2 * 0.3
+    assert rolled < second_order
+    np.testing.assert_allclose(slid, 0.05 * 0.5, atol=second_order)
 
 
 def test_skate_counts_only_points_down_on_the_floor(model):
     from animuscle.blend.metrics import contact_heights
 
     n = 20
-    q = np.zeros((n, 9))
-    q[:, 1] = 1.0
+    q = _standing(n)
     q[:, 0] = 0.5 * np.arange(n) / RATE
     contact = np.zeros((n, 2), dtype=bool)
     contact[:, 0] = True
     ground = contact_heights(model, q)
+    floor = estimate_floor(model, q)
     lifted = q.copy()
     lifted[:, 1] += 0.02  # 2 cm up: neither heel nor toe is down, nothing skates
-    np.testing.assert_allclose(foot_skate(model, lifted, contact, ground), [0.0])
-    np.testing.assert_allclose(foot_skate(model, q, contact, ground), [0.5 * (n - 1) / RATE])
+    np.testing.assert_allclose(foot_skate(model, lifted, contact, floor, ground), [0.0])
+    np.testing.assert_allclose(foot_skate(model, q, contact, floor, ground), [0.5 * (n - 1) / RATE])
 
 
 def test_penetration_rmse_and_jerk_closed_forms(model):
@@ -252,12 +301,41 @@ def test_spline_beats_crossfade_every_10_frames(data_dir, trial):
 
 
 def test_physical_correction_vanishes_to_second_order_at_the_keys():
-    from animuscle.blend.physical import _basis
+    from animuscle.blend.physical import _gap_basis
 
-    B = _basis(21, 9)
-    assert B.shape == (3, 21, 3)
+    from animuscle.blend.physical import N_FREE
+
+    B = _gap_basis(21)
+    assert B.shape == (3, 21, N_FREE)
     np.testing.assert_allclose(B[:, [0, -1]], 0.0, atol=1e-12)
     assert np.abs(B[0, 1:-1]).max() > 0.1
+
+
+def test_a_foot_down_at_both_keys_of_a_short_gap_stays_down():
+    """No step fits in a gap shorter than STEP_TIME: a foot in contact at both of its keys
+    stays so; over a longer gap the detected lift-off stands."""
+    from animuscle.blend.physical import STEP_TIME, hold_over_short_gaps
+
+    contact = np.ones((61, 2), dtype=bool)
+    contact[5:15, 0] = False   # inside the short gap 0-20 (0.2 s)
+    contact[30:50, 0] = False  # inside the long gap 20-60 (0.4 s)
+    contact[10:30, 1] = False  # the left foot is up at key 20: nothing to hold
+    assert 20 / RATE < STEP_TIME < 40 / RATE
+    held = hold_over_short_gaps(contact, [0, 20, 60], RATE)
+    assert held[:21, 0].all()
+    np.testing.assert_array_equal(held[21:, 0], contact[21:, 0])
+    np.testing.assert_array_equal(held[:, 1], contact[:, 1])
+
+
+def test_slip_is_the_same_for_one_trajectory_and_a_batch(model):
+    from animuscle.blend.metrics import floor_slip
+
+    rng = np.random.default_rng(5)
+    q = _standing(30) + rng.normal(0, 0.05, (3, 30, 9))
+    batch = floor_slip(model, q, 0.0)
+    assert batch.shape == (3, 29, 2)
+    for i in range(3):
+        np.testing.assert_allclose(batch[i], floor_slip(model, q[i], 0.0), rtol=1e-12, atol=1e-15)
 
 
 @pytest.mark.realdata

@@ -105,3 +105,21 @@ def test_double_support_at_the_ends_of_a_trial_is_never_counted_twice():
     w = share_weights(model, segment_kinematics(model, np.zeros((n, 9))), ph)
     np.testing.assert_allclose(w.sum(1), 1.0)
     assert w[0, 0] > w[9, 0] and w[40, 1] > w[49, 1]  # the trailing foot hands over
+
+
+def test_a_batch_of_trajectories_gets_what_each_gets_alone():
+    """B trajectories on one set of phases in one call equal B separate calls."""
+    rng = np.random.default_rng(7)
+    model = random_model(rng)
+    n, b = 100, 3
+    q, qd, qdd = rng.normal(0, 0.3, (b, n, 9)), rng.normal(0, 1, (b, n, 9)), rng.normal(0, 5, (b, n, 9))
+    ph = phases_of(n)
+    batch = predict_ground_reactions(model, q, qd, qdd, ph, floor=-0.9)
+    assert batch.force.shape == (b, n, 2, 2) and batch.cop.shape == (b, n, 2)
+    for i in range(b):
+        one = predict_ground_reactions(model, q[i], qd[i], qdd[i], ph, floor=-0.9)
+        for name in ("force", "cop", "foot_cop", "weights"):
+            np.testing.assert_allclose(getattr(batch, name)[i], getattr(one, name), rtol=1e-12,
+                                       atol=1e-12, err_msg=name)
+    with pytest.raises(ModelError, match="smooth rule"):
+        predict_ground_reactions(model, q, qd, qdd, ph, "springs")

@@ -7,12 +7,15 @@ q is (n, 9) at ``rate`` Hz; ``contact`` (n, 2) bool says which foot is on the gr
   of the error against the real frames, degrees.
 - ``root_rmse_mm``: RMS over the held-out frames of the pelvis position error
   |(x, y) - (x, y)_real|, mm.
-- ``foot_skate_mm``: per stance (a run of contact frames of one foot), the horizontal
-  travel of the foot's lowest contact point: sum over the stance's frame pairs of
-  |x_p(f+1) - x_p(f)|, p the lowest of heel and toe at frame f among those within 1 cm
-  of their floor height in the real trial (so rolling from heel to toe, and the toe
-  marker swinging forward as the foot rolls off it, are not skating); the mean over
-  stances, mm per stance.
+- ``foot_skate_mm``: per stance (a run of contact frames of one foot), how far the foot
+  slides on the floor: the sum over the stance's frame pairs f, f + 1 at which the foot is
+  down (its lowest heel or toe point within 1 cm of that point's floor height in the real
+  trial) of the horizontal displacement of the foot's material point at floor height,
+  |Δx_O + sin(Δθ) (y_O - floor)| (:func:`floor_slip`; O the ankle, θ the foot's angle);
+  the mean over stances, mm per stance. Every point of the foot at floor height moves
+  horizontally alike (to first order in Δθ), so no sole geometry is needed, and a foot
+  that rolls over its heel, a rounded forefoot or its toes without sliding scores zero:
+  its instantaneous centre of rotation is on the floor.
 - ``penetration_mm``: the deepest heel or toe point below the floor, mm (0 when none is);
   the floor is the lowest heel or toe height of the real trial (:func:`estimate_floor`).
 - ``rms_jerk``: RMS of the third time derivative of the six joint angles (third finite
@@ -37,16 +40,16 @@ from __future__ import annotations
 import numpy as np
 
 from ..skeleton import inverse_dynamics, segment_kinematics
-from ..skeleton.contact import ContactPhases, foot_points, predict_ground_reactions
+from ..skeleton.contact import FOOT_SEGMENTS, ContactPhases, foot_points, predict_ground_reactions
 from ..skeleton.dynamics import Wrench
 from .errors import BlendError
 
-__all__ = ["FRICTION", "METRICS", "SKATE_MARGIN", "contact_heights", "estimate_floor", "foot_skate", "joint_rmse_deg",
-           "penetration", "residual_force", "rms_jerk", "rms_torque_rate", "root_rmse_mm",
+__all__ = ["FRICTION", "METRICS", "SKATE_MARGIN", "contact_heights", "estimate_floor", "floor_slip",
+           "foot_down", "foot_skate", "joint_rmse_deg", "penetration", "residual_force", "rms_jerk", "rms_torque_rate", "root_rmse_mm",
            "trajectory_metrics"]
 
 FRICTION = 0.8
-SKATE_MARGIN = 0.01  # m above a contact point's floor height that still counts as down
+SKATE_MARGIN = 0.005  # m above a contact point's floor height that still counts as down
 METRICS = ("joint_rmse_deg", "root_rmse_mm", "foot_skate_mm", "penetration_mm", "rms_jerk",
            "rms_torque_rate", "residual_force_bw", "ms_per_frame")
 
@@ -93,27 +96,44 @@ def contact_heights(model, q_real) -> np.ndarray:
     return _lowest_points(model, np.asarray(q_real, dtype=np.float64))[..., 1].min(0)
 
 
-def foot_skate(model, q, contact, heights=None, margin: float = SKATE_MARGIN) -> np.ndarray:
-    """Horizontal travel (m) of the lowest contact point, one entry per stance.
+def floor_slip(model, q, floor: float) -> np.ndarray:
+    """(n - 1, 2) m: from frame f to f + 1, the horizontal displacement of each foot's
+    material point that is at floor height at frame f. q : (n, 9) or (B, n, 9).
 
-    A heel or toe point is *down* at a frame when it lies within ``margin`` of its height
-    on the floor, ``heights`` (:func:`contact_heights`, default those of q itself). From
-    frame f to f + 1 of a stance the foot skates |x_p(f+1) - x_p(f)|, p the lowest point
-    down at f (nothing when neither is down: the foot is rolling off its toe or coming down
-    on its heel).
+    With O the foot origin (ankle) and θ the foot's angle, that point lies at
+    O + (0, floor - y_O) at frame f; the foot's motion to frame f + 1 (O translates by
+    ΔO, the foot turns by Δθ) carries it by Δx_O - sin(Δθ) (floor - y_O) along the floor,
+    whatever its horizontal place, since the rotation moves all points at one height alike
+    to first order. Zero when the foot rolls on the floor without sliding.
     """
     q = np.asarray(q, dtype=np.float64)
-    pts = _lowest_points(model, q)
-    heights = contact_heights(model, q) if heights is None else np.asarray(heights)
-    out = []
-    for k, start, stop in _stances(np.asarray(contact, dtype=bool)):
-        p = pts[start:stop, k]  # (len, point, xy)
-        h = p[:-1, :, 1] - heights[k]
-        down = h <= margin
-        low = np.argmin(np.where(down, h, np.inf), axis=1)
-        dx = np.abs(p[1:, :, 0] - p[:-1, :, 0])[np.arange(low.size), low]
-        out.append(np.where(down.any(1), dx, 0.0).sum())
-    return np.array(out)
+    kin = segment_kinematics(model, q.reshape(-1, 9))
+    lead = q.shape[:-1]
+    o = kin.origin[:, FOOT_SEGMENTS].reshape(lead + (2, 2))  # (..., n, side, xy)
+    c = kin.rotation[:, FOOT_SEGMENTS, 0, 0].reshape(lead + (2,))
+    si = kin.rotation[:, FOOT_SEGMENTS, 1, 0].reshape(lead + (2,))
+    sin_step = c[..., :-1, :] * si[..., 1:, :] - si[..., :-1, :] * c[..., 1:, :]
+    return np.diff(o[..., 0], axis=-2) - sin_step * (floor - o[..., :-1, :, 1])
+
+
+def foot_down(model, q, heights, margin: float = SKATE_MARGIN) -> np.ndarray:
+    """(n, 2) bool: the foot's heel or toe point lies within ``margin`` of its floor height."""
+    h = _lowest_points(model, np.asarray(q, dtype=np.float64))[..., 1] - np.asarray(heights)
+    return (h <= margin).any(-1)
+
+
+def foot_skate(model, q, contact, floor: float, heights=None,
+               margin: float = SKATE_MARGIN) -> np.ndarray:
+    """How far (m) each stance's foot slides on the floor, one entry per stance.
+
+    The sum of |:func:`floor_slip`| over the stance's frame pairs f, f + 1 at which the foot
+    is down at f (:func:`foot_down`; ``heights`` the contact points' floor heights,
+    :func:`contact_heights`, default those of q itself).
+    """
+    q = np.asarray(q, dtype=np.float64)
+    heights = contact_heights(model, q) if heights is None else heights
+    slip = np.abs(floor_slip(model, q, floor)) * foot_down(model, q, heights, margin)[:-1]
+    return np.array([slip[start:stop - 1, k].sum() for k, start, stop in _stances(np.asarray(contact, dtype=bool))])
 
 
 def penetration(model, q, floor: float) -> float:
@@ -186,7 +206,7 @@ def trajectory_metrics(model, q, rate: float, contact, floor: float, *, q_real=N
     contact = np.asarray(contact, dtype=bool)
     if contact.shape != (q.shape[0], 2):
         raise BlendError(f"contact must be ({q.shape[0]}, 2), got shape {contact.shape}")
-    skate = foot_skate(model, q, contact, heights)
+    skate = foot_skate(model, q, contact, floor, heights)
     weight = model.body_mass * model.gravity
     return {
         "joint_rmse_deg": None if q_real is None else joint_rmse_deg(q, q_real, held_out),

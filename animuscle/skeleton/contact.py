@@ -249,6 +249,9 @@ def predict_ground_reactions(model: SagittalModel, q, qd, qdd, phases: ContactPh
     centre of pressure on the floor (height ``floor``, default the lowest foot point) follows
     from that moment; ``rule`` shares the force between the feet.
 
+    q, qd, qdd : (n, 9), or (B, n, 9) for B trajectories on the same phases (the smooth
+    rule only; every output then gains the leading B axis): one batched pass, as an
+    optimiser's finite differences want.
     hat_com : (n, 2) m, optional centre of mass of head, arms and trunk measured from the
     upper-body markers (``rate`` Hz needed with it). The rigid HAT cannot swing its arms;
     where this is given, the HAT's momentum rate uses it: the total force gains
@@ -257,9 +260,18 @@ def predict_ground_reactions(model: SagittalModel, q, qd, qdd, phases: ContactPh
     from .dynamics import inverse_dynamics
     from .model import segment_kinematics
 
+    q = np.asarray(q, dtype=np.float64)
+    batch = q.shape[:-2]
+    if batch and (rule != "smooth" or hat_com is not None):
+        from ..errors import ModelError
+
+        raise ModelError("a batch of trajectories takes the smooth rule and no measured HAT")
+    reps = int(np.prod(batch, dtype=int))
+    q, qd, qdd = (np.reshape(a, (-1, 9)) for a in (q, qd, qdd))
     tau = inverse_dynamics(model, q, qd, qdd)
     kin = segment_kinematics(model, q, qd, qdd)
-    weights = share_weights(model, kin, phases, rule)
+    contact = np.tile(phases.contact, (reps, 1))
+    weights = np.tile(share_weights(model, kin, phases, rule), (reps, 1))
     total = tau[:, :2]
     heel, toe = foot_points(model, kin)
     if floor is None:
@@ -274,7 +286,7 @@ def predict_ground_reactions(model: SagittalModel, q, qd, qdd, phases: ContactPh
     # Each foot's force points at the centre of mass: F_kx = F_ky g_k, g_k = (com_x -
     # cop_kx) / (com_y - floor); what that leaves of the total AP force is shared by weight.
     slope = (com[:, None, 0] - foot_cop[..., 0]) / (com[:, None, 1] + pivot_height - floor)
-    slope = np.where(phases.contact, np.nan_to_num(slope), 0.0)
+    slope = np.where(contact, np.nan_to_num(slope), 0.0)
     fy = weights * total[:, None, 1]
     fx = fy * slope
     fx += weights * (total[:, 0] - fx.sum(1))[:, None]
@@ -282,7 +294,9 @@ def predict_ground_reactions(model: SagittalModel, q, qd, qdd, phases: ContactPh
     ok = total[:, 1] > 0.05 * model.body_mass * model.gravity
     cop_x = np.where(ok, total_centre_of_pressure(q, tau, floor), np.nan)
     cop = np.stack([cop_x, np.full_like(cop_x, floor)], -1)
-    return GroundReactions(force, cop, foot_cop, weights)
+    shape = batch + phases.contact.shape[:1]
+    return GroundReactions(force.reshape(shape + (2, 2)), cop.reshape(shape + (2,)),
+                           foot_cop.reshape(shape + (2, 2)), weights.reshape(shape + (2,)))
 
 
 def total_centre_of_pressure(q, tau, floor: float = 0.0) -> np.ndarray:
@@ -304,9 +318,11 @@ def stance_centre_of_pressure(contact, heel, toe, floor: float) -> np.ndarray:
     to toe-off) the centre of pressure is a + f (b - a), on the floor, from a, the heel's
     contact area (HEEL_MARKER_BEHIND_SOLE in front of the heel point), to b, the hallux
     pad that takes the load at toe-off (TOE_MARKER_BEHIND_HALLUX in front of the toe
-    point). Frames off the ground get the heel's position.
+    point). Frames off the ground get the heel's position. heel, toe : (n, 2, 2), or
+    (B n, 2, 2) for B trajectories one after another on the same contacts.
     """
     n = contact.shape[0]
+    reps = heel.shape[0] // n  # heel, toe may hold several trajectories on these contacts
     along = (toe - heel) / np.maximum(np.linalg.norm(toe - heel, axis=-1, keepdims=True), 1e-9)
     heel = heel + HEEL_MARKER_BEHIND_SOLE * along
     toe = toe + TOE_MARKER_BEHIND_HALLUX * along
@@ -315,6 +331,6 @@ def stance_centre_of_pressure(contact, heel, toe, floor: float) -> np.ndarray:
         edges = np.diff(np.r_[0, contact[:, k].astype(int), 0])
         for start, stop in zip(np.flatnonzero(edges == 1), np.flatnonzero(edges == -1)):
             frac[start:stop, k] = np.linspace(0.0, 1.0, stop - start)
-    cop = heel + frac[..., None] * (toe - heel)
+    cop = heel + np.tile(frac, (reps, 1))[..., None] * (toe - heel)
     cop[..., 1] = floor
     return cop
