@@ -37,7 +37,7 @@ import numpy as np  # noqa: E402
 
 from animuscle.analysis import analyze_trial  # noqa: E402
 from animuscle.blend import keys_every, spline  # noqa: E402
-from animuscle.blend.metrics import contact_heights, estimate_floor  # noqa: E402
+from animuscle.blend.metrics import estimate_floor  # noqa: E402
 from animuscle.trial import load_trial  # noqa: E402
 
 physical = importlib.import_module("animuscle.blend.physical")
@@ -55,7 +55,7 @@ def main(argv=None) -> int:
     q, model = a.kin.q, a.model
     rate = 1.0 / float(np.median(np.diff(a.kin.time)))
     keys = keys_every(args.every, q.shape[0])
-    floor, heights = estimate_floor(model, q), contact_heights(model, q)
+    floor = estimate_floor(model, q)
     warm = spline(q, keys)
     from scipy.interpolate import CubicSpline
 
@@ -70,7 +70,7 @@ def main(argv=None) -> int:
         for _ in range(args.repeat):
             start = time.perf_counter()
             out[how] = physical.correct_gaps(model, warm, warm_d, warm_dd, gaps, contact, rate,
-                                             floor, contact, jacobian=how)
+                                             floor, jacobian=how)
             times.append(time.perf_counter() - start)
         best[how] = min(times)
     n = warm.shape[0]

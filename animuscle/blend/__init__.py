@@ -91,7 +91,7 @@ def compare_inbetween(analysis, keys, methods=tuple(INBETWEEN_METHODS)) -> dict:
     for name in methods:
         start = time.perf_counter()
         if name == "physical":
-            q = physical(analysis.model, q_real, k, rate, floor, heights)
+            q = physical(analysis.model, q_real, k, rate, floor)
         else:
             q = inbetween(q_real, k, name)
         seconds = time.perf_counter() - start

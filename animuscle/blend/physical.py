@@ -27,14 +27,15 @@ sum of squares of these residuals, each made dimensionless (m g the body weight)
 - a pull towards the warm start, W_PRIOR · delta (m or rad).
 
 Velocities and accelerations are analytic (the spline's derivatives plus the basis
-functions' derivatives). The Jacobian is by finite differences, but each residual
-depends only on its own gap's coefficients, so with the block sparsity scipy perturbs
-one column of every gap at once: 9 · N_FREE evaluations of the whole trajectory (one
-batched call to the C++ inverse dynamics each) per Jacobian, however many gaps there are.
+functions' derivatives). The Jacobian is by forward differences; each residual depends
+only on its own gap's coefficients, so one column of every gap is perturbed at once, and
+the 9 · N_FREE perturbed trajectories and the unperturbed one go through the residuals
+(and the C++ inverse dynamics) in one batched call per Jacobian, however many gaps there
+are. The trust-region steps are solved by LSMR, held to LSMR_ITERATIONS.
 
-Contacts come from the keys (:func:`key_contacts`), never from the frames left out: a
-foot is in contact where the warm start has it down, and a foot down at both keys of a
-gap shorter than STEP_TIME stays down throughout (no step fits in it).
+Contacts come from the keys (:func:`key_contacts`), never from the frames left out: the
+trial's event detector run on the warm start, and a foot in contact at both keys of a
+gap shorter than STEP_TIME stays in contact throughout (no step fits in it).
 
 The weights, N_FREE, STEP_TIME and the joint limits are our choices (module constants).
 """
@@ -49,8 +50,9 @@ from ..bspline import basis_functions, clamped_uniform_knots
 from ..skeleton import inverse_dynamics, segment_kinematics
 from ..skeleton.contact import HEEL_MARKER_BEHIND_SOLE, TOE_MARKER_BEHIND_HALLUX
 from ..skeleton.dynamics import Wrench
+from .errors import BlendError
 from .inbetween import check_keys, spline
-from .metrics import FRICTION, _lowest_points, _phases, floor_slip, foot_down
+from .metrics import FRICTION, _phases, floor_slip
 
 __all__ = ["JOINT_LIMITS", "STEP_TIME", "correct_gaps", "hold_over_short_gaps", "key_contacts", "physical"]
 
@@ -120,15 +122,15 @@ def _support_distance(contact, heel, toe, cop_x) -> np.ndarray:
 
 
 def correct_gaps(model, warm, warm_d, warm_dd, gaps, contact, rate: float, floor: float,
-                 no_slip=None, max_nfev: int = 30, jacobian: str = "batched") -> np.ndarray:
+                 max_nfev: int = 30, jacobian: str = "batched") -> np.ndarray:
     """The warm start corrected over ``gaps`` (see the module docstring); returns (m, 9).
 
     warm, warm_d, warm_dd : (m, 9) the warm start and its first two time derivatives
-    (per s); gaps : (a, b) frame pairs into warm with b - a >= 2; contact : (m, 2) bool;
-    no_slip : (m, 2) bool, the frames from which a foot must not slide (default contact).
+    (per s); gaps : (a, b) frame pairs into warm (those with b - a < MIN_GAP stay as they
+    are); contact : (m, 2) bool;
     jacobian : "batched" (one call over all perturbed trajectories per Jacobian) or
     "scipy" (scipy's own sparse finite differences, one call per perturbation: the
-    benchmark's peer; the same problem and differences, so the same answer).
+    benchmark's peer: the same problem and steps, scipy's own column order).
     """
     from scipy.optimize import least_squares
     from scipy.sparse import csr_matrix
@@ -142,7 +144,6 @@ def correct_gaps(model, warm, warm_d, warm_dd, gaps, contact, rate: float, floor
         return warm.copy()
     # One global basis: columns gap-major, N_FREE per gap.
     G = np.zeros((3, m, N_FREE * len(gaps)))
-    col_gap = np.repeat(np.arange(len(gaps)), N_FREE)
     frame_gap = np.full(m, -1)  # the gap whose interior holds the frame (keys: none)
     pair_gap = np.full(m - 1, -1)  # the gap holding the frame pair (f, f + 1)
     for g, (a, b) in enumerate(gaps):
@@ -152,8 +153,7 @@ def correct_gaps(model, warm, warm_d, warm_dd, gaps, contact, rate: float, floor
     G[1] *= rate
     G[2] *= rate**2
     phases = _phases(contact)
-    no_slip = contact if no_slip is None else np.asarray(no_slip, dtype=bool)
-    pair_contact = (no_slip & contact)[:-1] & contact[1:]
+    pair_contact = contact[:-1] & contact[1:]
     in_contact = contact.any(1)
     lo, hi = np.tile(JOINT_LIMITS[:, 0], 2), np.tile(JOINT_LIMITS[:, 1], 2)
 
@@ -214,18 +214,16 @@ def correct_gaps(model, warm, warm_d, warm_dd, gaps, contact, rate: float, floor
         options = {"jac_sparsity": csr_matrix((np.ones(rows.size), (rows, cols)), shape=(row_gap.size, n_x)),
                    "diff_step": step}
     else:
-        raise ValueError(f"jacobian must be 'batched' or 'scipy', got {jacobian!r}")
+        raise BlendError(f"jacobian must be 'batched' or 'scipy', got {jacobian!r}")
     sol = least_squares(lambda x: residuals(x[None])[0], np.zeros(n_x), method="trf",
                         x_scale=0.01, max_nfev=max_nfev, tr_options={"maxiter": LSMR_ITERATIONS}, **options)
     return warm + G[0] @ sol.x.reshape(-1, 9)
 
 
-def physical(model, q, keys, rate: float, floor: float, heights) -> np.ndarray:
+def physical(model, q, keys, rate: float, floor: float) -> np.ndarray:
     """The physical in-between over frames keys[0]..keys[-1] (see the module docstring).
 
-    q : (n, 9) the trial (only the key rows are read); rate : Hz; floor : m;
-    heights : (2, 2) the contact points' floor heights
-    (:func:`animuscle.blend.metrics.contact_heights`).
+    q : (n, 9) the trial (only the key rows are read); rate : Hz; floor : m.
     """
     from scipy.interpolate import CubicSpline
 
@@ -240,6 +238,5 @@ def physical(model, q, keys, rate: float, floor: float, heights) -> np.ndarray:
         warm_d = np.broadcast_to((q[k[1]] - q[k[0]]) * rate / (k[1] - k[0]), warm.shape).copy()
         warm_dd = np.zeros_like(warm)
     contact = key_contacts(model, warm, k, rate)
-    sliding = contact
     return correct_gaps(model, warm, warm_d, warm_dd, itertools.pairwise(k - k[0]), contact,
-                        rate, floor, sliding)
+                        rate, floor)
