@@ -9,8 +9,8 @@ q is (n, 9) at ``rate`` Hz; ``contact`` (n, 2) bool says which foot is on the gr
   |(x, y) - (x, y)_real|, mm.
 - ``foot_skate_mm``: per stance (a run of contact frames of one foot), how far the foot
   slides on the floor: the sum over the stance's frame pairs f, f + 1 at which the foot is
-  down (its lowest heel or toe point within 1 cm of that point's floor height in the real
-  trial) of the horizontal displacement of the foot's material point at floor height,
+  down (its heel or toe point within SKATE_MARGIN, 5 mm, of that point's floor height in
+  the real trial) of the horizontal displacement of the foot's material point at floor height,
   |Δx_O + sin(Δθ) (y_O - floor)| (:func:`floor_slip`; O the ankle, θ the foot's angle);
   the mean over stances, mm per stance. Every point of the foot at floor height moves
   horizontally alike (to first order in Δθ), so no sole geometry is needed, and a foot
@@ -45,7 +45,8 @@ from ..skeleton.dynamics import Wrench
 from .errors import BlendError
 
 __all__ = ["FRICTION", "METRICS", "SKATE_MARGIN", "contact_heights", "estimate_floor", "floor_slip",
-           "foot_down", "foot_skate", "joint_rmse_deg", "penetration", "residual_force", "rms_jerk", "rms_torque_rate", "root_rmse_mm",
+           "foot_down", "foot_skate", "joint_rmse_deg", "penetration", "residual_force", "rms_jerk",
+           "rms_torque_rate", "root_rmse_mm",
            "trajectory_metrics"]
 
 FRICTION = 0.8
@@ -133,7 +134,8 @@ def foot_skate(model, q, contact, floor: float, heights=None,
     q = np.asarray(q, dtype=np.float64)
     heights = contact_heights(model, q) if heights is None else heights
     slip = np.abs(floor_slip(model, q, floor)) * foot_down(model, q, heights, margin)[:-1]
-    return np.array([slip[start:stop - 1, k].sum() for k, start, stop in _stances(np.asarray(contact, dtype=bool))])
+    stances = _stances(np.asarray(contact, dtype=bool))
+    return np.array([slip[start:stop - 1, k].sum() for k, start, stop in stances])
 
 
 def penetration(model, q, floor: float) -> float:

@@ -169,7 +169,8 @@ def correct_gaps(model, warm, warm_d, warm_dd, gaps, contact, rate: float, floor
         tau = inverse_dynamics(model, flat(q), flat(qd), flat(qdd), loads)[:, 3:]
         tau = tau.reshape(q.shape[:2] + (6,)) / weight
         total = grf.force.sum(2) / weight  # (B, m, 2)
-        heel, toe = (p.reshape(q.shape[:2] + (2, 2)) for p in foot_points(model, segment_kinematics(model, flat(q))))
+        points = foot_points(model, segment_kinematics(model, flat(q)))
+        heel, toe = (p.reshape(q.shape[:2] + (2, 2)) for p in points)
         y = np.stack([heel[..., 1], toe[..., 1]], -1)  # (B, m, side, point)
         cone = np.abs(total[..., 0]) - FRICTION * total[..., 1]
         support = _support_distance(contact, heel, toe, grf.cop[..., 0])
