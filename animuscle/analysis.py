@@ -106,6 +106,16 @@ MOMENT_HEADERS = {
 }
 
 
+def _write_csv(path: Path, comment: str, header, columns, decimals: int, force: bool) -> None:
+    """One commented CSV, written atomically: ``# animuscle analyze: <comment>``, the
+    header row, then the columns side by side rounded to ``decimals``."""
+    with atomic_path(path, force=force) as tmp, open(tmp, "w", newline="") as fh:
+        fh.write(f"# animuscle analyze: {comment}\n")
+        w = csv.writer(fh)
+        w.writerow(header)
+        w.writerows(np.column_stack(columns).round(decimals).tolist())
+
+
 def write_analysis(a: TrialAnalysis, out_dir: Path, *, plots: bool = True,
                    force: bool = False) -> list[Path]:
     """Write ``<stem>_analysis.csv`` (and PNG plots) into out_dir; returns the paths.
@@ -130,14 +140,9 @@ def write_analysis(a: TrialAnalysis, out_dir: Path, *, plots: bool = True,
     header += ["residual_force_x_N", "residual_force_y_N", "residual_moment_Nm"]
     columns += [a.residual[:, 0], a.residual[:, 1], a.residual[:, 2]]
     csv_path = out_dir / f"{stem}_analysis.csv"
-    with atomic_path(csv_path, force=force) as tmp:
-        with open(tmp, "w", newline="") as fh:
-            fh.write("# animuscle analyze: internal joint moments, + = flexor/dorsiflexor, "
-                     "- = extensor/plantarflexor; GRF on the body, x forward, y up; "
-                     f"mass {a.mass:.2f} kg; table {a.model.table}\n")
-            w = csv.writer(fh)
-            w.writerow(header)
-            w.writerows(np.column_stack(columns).round(6).tolist())
+    _write_csv(csv_path, "internal joint moments, + = flexor/dorsiflexor, - = extensor/plantarflexor; "
+               f"GRF on the body, x forward, y up; mass {a.mass:.2f} kg; table {a.model.table}",
+               header, columns, 6, force)
     written = [csv_path]
     if plots:
         written.append(_plot(a, out_dir / f"{stem}_analysis.png", force))
@@ -208,13 +213,9 @@ def write_muscles(a: TrialAnalysis, out_dir: Path, *, plots: bool = True, meshes
     csv_path = out_dir / f"{stem}_muscles.csv"
     rest = ", ".join(f"{h} {v * 1e6:.1f} cm3 / {g * 1e3:.1f} g"
                      for h, v, g in zip(HEADS, m.muscle.rest_volume, m.muscle.mass))
-    with atomic_path(csv_path, force=force) as tmp, open(tmp, "w", newline="") as fh:
-        fh.write("# animuscle analyze: gastrocnemius heads as B-spline fibre solids; fibre length "
-                 "= mean belly fibre arc length, stretch = deformed / rest belly fibre length, "
-                 f"volume incl. tendon; rest volume / mass: {rest}\n")
-        w = csv.writer(fh)
-        w.writerow(header)
-        w.writerows(np.column_stack(columns).round(7).tolist())
+    _write_csv(csv_path, "gastrocnemius heads as B-spline fibre solids; fibre length = mean belly "
+               "fibre arc length, stretch = deformed / rest belly fibre length, volume incl. "
+               f"tendon; rest volume / mass: {rest}", header, columns, 7, force)
     written = [csv_path]
     if plots:
         written.append(_plot_muscles(a, m, out_dir / f"{stem}_muscles.png", force))
