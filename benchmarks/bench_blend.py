@@ -30,15 +30,15 @@ import argparse  # noqa: E402
 import importlib  # noqa: E402
 import itertools  # noqa: E402
 import sys  # noqa: E402
-import time  # noqa: E402
 from importlib.resources import files  # noqa: E402
 
 import numpy as np  # noqa: E402
 
 from animuscle.analysis import analyze_trial  # noqa: E402
-from animuscle.blend import keys_every, spline  # noqa: E402
+from animuscle.blend import keys_every  # noqa: E402
 from animuscle.blend.metrics import estimate_floor  # noqa: E402
 from animuscle.trial import load_trial  # noqa: E402
+from _timing import best_time  # noqa: E402
 
 physical = importlib.import_module("animuscle.blend.physical")
 TOLERANCE = 1e-3
@@ -56,23 +56,14 @@ def main(argv=None) -> int:
     rate = 1.0 / float(np.median(np.diff(a.kin.time)))
     keys = keys_every(args.every, q.shape[0])
     floor = estimate_floor(model, q)
-    warm = spline(q, keys)
-    from scipy.interpolate import CubicSpline
-
-    cs = CubicSpline(keys.astype(float), q[keys], axis=0)
-    frames = np.arange(keys[0], keys[-1] + 1, dtype=float)
-    warm_d, warm_dd = cs(frames, 1) * rate, cs(frames, 2) * rate**2
+    warm, warm_d, warm_dd = physical.warm_start(q, keys, rate)
     contact = physical.key_contacts(model, warm, keys, rate)
     gaps = list(itertools.pairwise(keys - keys[0]))
     out, best = {}, {}
     for how in ("batched", "scipy"):
-        times = []
-        for _ in range(args.repeat):
-            start = time.perf_counter()
-            out[how] = physical.correct_gaps(model, warm, warm_d, warm_dd, gaps, contact, rate,
-                                             floor, jacobian=how)
-            times.append(time.perf_counter() - start)
-        best[how] = min(times)
+        best[how], out[how] = best_time(
+            lambda how=how: physical.correct_gaps(model, warm, warm_d, warm_dd, gaps, contact, rate,
+                                                  floor, jacobian=how), args.repeat)
     n = warm.shape[0]
     diff = float(np.abs(out["batched"] - out["scipy"]).max())
     print(f"{path.rsplit('/', 1)[-1]}: {n} frames, keys every {args.every}, "

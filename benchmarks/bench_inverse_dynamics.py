@@ -15,7 +15,6 @@ from __future__ import annotations
 import argparse
 import platform
 import sys
-import time
 from pathlib import Path
 
 import numpy as np
@@ -24,6 +23,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 import pinocchio as pin  # noqa: E402
 from _pinocchio_model import pinocchio_model  # noqa: E402
+from _timing import best_time  # noqa: E402
 
 import animuscle  # noqa: E402
 from animuscle.demo import demo_model  # noqa: E402
@@ -44,15 +44,6 @@ def random_states(n: int, seed: int) -> tuple[np.ndarray, np.ndarray, np.ndarray
     qd[:, 0] += 1.3
     qdd = rng.normal(0.0, 30.0, (n, 9))
     return q, qd, qdd
-
-
-def best_time(fn, repeat: int) -> tuple[float, object]:
-    best, out = np.inf, None
-    for _ in range(repeat):
-        t0 = time.perf_counter()
-        out = fn()
-        best = min(best, time.perf_counter() - t0)
-    return best, out
 
 
 def main(argv=None) -> int:

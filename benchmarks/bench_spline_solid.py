@@ -28,7 +28,6 @@ for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
 import argparse  # noqa: E402
 import platform  # noqa: E402
 import sys  # noqa: E402
-import time  # noqa: E402
 
 import numpy as np  # noqa: E402
 import scipy  # noqa: E402
@@ -36,6 +35,7 @@ from scipy.interpolate import NdBSpline  # noqa: E402
 
 import animuscle  # noqa: E402
 from animuscle.spline_solid import BSplineSolid  # noqa: E402
+from _timing import best_time  # noqa: E402
 
 TOLERANCE = 1e-12  # relative to the largest |value|
 
@@ -60,15 +60,6 @@ def cpu_name() -> str:
     except OSError:
         pass
     return platform.processor() or "unknown CPU"
-
-
-def best_time(fn, repeat: int) -> tuple[float, object]:
-    best, out = np.inf, None
-    for _ in range(repeat):
-        t0 = time.perf_counter()
-        out = fn()
-        best = min(best, time.perf_counter() - t0)
-    return best, out
 
 
 def agreement(a: np.ndarray, b: np.ndarray) -> tuple[float, bool]:

@@ -54,7 +54,8 @@ from .errors import BlendError
 from .inbetween import check_keys, spline
 from .metrics import FRICTION, _phases, floor_slip
 
-__all__ = ["JOINT_LIMITS", "STEP_TIME", "correct_gaps", "hold_over_short_gaps", "key_contacts", "physical"]
+__all__ = ["JOINT_LIMITS", "STEP_TIME", "correct_gaps", "hold_over_short_gaps", "key_contacts", "physical",
+           "warm_start"]
 
 DEGREE = 5
 N_FREE = 5
@@ -221,23 +222,29 @@ def correct_gaps(model, warm, warm_d, warm_dd, gaps, contact, rate: float, floor
     return warm + G[0] @ sol.x.reshape(-1, 9)
 
 
-def physical(model, q, keys, rate: float, floor: float) -> np.ndarray:
-    """The physical in-between over frames keys[0]..keys[-1] (see the module docstring).
-
-    q : (n, 9) the trial (only the key rows are read); rate : Hz; floor : m.
-    """
+def warm_start(q, keys, rate: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The C2 spline through the keys and its first two time derivatives (per s), each
+    (keys[-1] - keys[0] + 1, 9) over frames keys[0]..keys[-1] (a line for two keys)."""
     from scipy.interpolate import CubicSpline
 
     q = np.asarray(q, dtype=np.float64)
     k = check_keys(keys, q.shape[0])
     warm = spline(q, k)
-    frames = np.arange(k[0], k[-1] + 1, dtype=float)
-    if k.size > 2:
-        cs = CubicSpline(k.astype(float), q[k], axis=0, bc_type="not-a-knot")
-        warm_d, warm_dd = cs(frames, 1) * rate, cs(frames, 2) * rate**2
-    else:
+    if k.size == 2:
         warm_d = np.broadcast_to((q[k[1]] - q[k[0]]) * rate / (k[1] - k[0]), warm.shape).copy()
-        warm_dd = np.zeros_like(warm)
+        return warm, warm_d, np.zeros_like(warm)
+    cs = CubicSpline(k.astype(float), q[k], axis=0, bc_type="not-a-knot")
+    frames = np.arange(k[0], k[-1] + 1, dtype=float)
+    return warm, cs(frames, 1) * rate, cs(frames, 2) * rate**2
+
+
+def physical(model, q, keys, rate: float, floor: float) -> np.ndarray:
+    """The physical in-between over frames keys[0]..keys[-1] (see the module docstring).
+
+    q : (n, 9) the trial (only the key rows are read); rate : Hz; floor : m.
+    """
+    k = check_keys(keys, np.shape(q)[0])
+    warm, warm_d, warm_dd = warm_start(q, k, rate)
     contact = key_contacts(model, warm, k, rate)
     return correct_gaps(model, warm, warm_d, warm_dd, itertools.pairwise(k - k[0]), contact,
                         rate, floor)
