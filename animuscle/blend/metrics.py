@@ -97,9 +97,10 @@ def contact_heights(model, q_real) -> np.ndarray:
     return _lowest_points(model, np.asarray(q_real, dtype=np.float64))[..., 1].min(0)
 
 
-def floor_slip(model, q, floor: float) -> np.ndarray:
+def floor_slip(model, q, floor: float, kin=None) -> np.ndarray:
     """(n - 1, 2) m: from frame f to f + 1, the horizontal displacement of each foot's
-    material point that is at floor height at frame f. q : (n, 9) or (B, n, 9).
+    material point that is at floor height at frame f. q : (n, 9) or (B, n, 9); kin :
+    its segment kinematics (frames flattened) when the caller has them already.
 
     With O the foot origin (ankle) and θ the foot's angle, that point lies at
     O + (0, floor - y_O) at frame f; the foot's motion to frame f + 1 (O translates by
@@ -108,7 +109,7 @@ def floor_slip(model, q, floor: float) -> np.ndarray:
     to first order. Zero when the foot rolls on the floor without sliding.
     """
     q = np.asarray(q, dtype=np.float64)
-    kin = segment_kinematics(model, q.reshape(-1, 9))
+    kin = segment_kinematics(model, q.reshape(-1, 9)) if kin is None else kin
     lead = q.shape[:-1]
     o = kin.origin[:, FOOT_SEGMENTS].reshape(lead + (2, 2))  # (..., n, side, xy)
     c = kin.rotation[:, FOOT_SEGMENTS, 0, 0].reshape(lead + (2,))

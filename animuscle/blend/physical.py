@@ -163,15 +163,17 @@ def correct_gaps(model, warm, warm_d, warm_dd, gaps, contact, rate: float, floor
         c = x.reshape(x.shape[0], -1, 9)
         delta = G[0] @ c  # (B, m, 9)
         q, qd, qdd = warm + delta, warm_d + G[1] @ c, warm_dd + G[2] @ c
-        grf = predict_ground_reactions(model, q, qd, qdd, phases, "smooth", floor=floor)
-        flat = lambda a: a.reshape((-1,) + a.shape[2:])  # noqa: E731
+        def flat(a):  # (B, m, ...) -> (B m, ...): every frame of the batch in one call
+            return a.reshape((-1,) + a.shape[2:])
+
+        kin = segment_kinematics(model, flat(q), flat(qd), flat(qdd))
+        grf = predict_ground_reactions(model, q, qd, qdd, phases, "smooth", floor=floor, kin=kin)
         loads = {name: Wrench(flat(grf.force[:, :, s]), flat(grf.foot_cop[:, :, s]))
                  for s, name in enumerate(("foot_r", "foot_l"))}
         tau = inverse_dynamics(model, flat(q), flat(qd), flat(qdd), loads)[:, 3:]
         tau = tau.reshape(q.shape[:2] + (6,)) / weight
         total = grf.force.sum(2) / weight  # (B, m, 2)
-        points = foot_points(model, segment_kinematics(model, flat(q)))
-        heel, toe = (p.reshape(q.shape[:2] + (2, 2)) for p in points)
+        heel, toe = (p.reshape(q.shape[:2] + (2, 2)) for p in foot_points(model, kin))
         y = np.stack([heel[..., 1], toe[..., 1]], -1)  # (B, m, side, point)
         cone = np.abs(total[..., 0]) - FRICTION * total[..., 1]
         support = _support_distance(contact, heel, toe, grf.cop[..., 0])
@@ -179,7 +181,7 @@ def correct_gaps(model, warm, warm_d, warm_dd, gaps, contact, rate: float, floor
         return np.concatenate([
             (np.diff(tau, axis=1) * (rate * W_RATE)).reshape(size, -1),
             (tau * W_EFFORT).reshape(size, -1),
-            (floor_slip(model, q, floor) * pair_contact * W_SLIP).reshape(size, -1),
+            (floor_slip(model, q, floor, kin) * pair_contact * W_SLIP).reshape(size, -1),
             (np.clip(floor - y, 0.0, None) * W_FLOOR).reshape(size, -1),
             np.clip(-total[..., 1], 0.0, None) * in_contact * W_FORCE,
             np.clip(cone, 0.0, None) * in_contact * W_FORCE,

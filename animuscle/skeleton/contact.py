@@ -241,7 +241,7 @@ class GroundReactions:
 def predict_ground_reactions(model: SagittalModel, q, qd, qdd, phases: ContactPhases,
                              rule: str = "smooth", floor: float | None = None,
                              hat_com=None, rate: float | None = None,
-                             pivot_height: float = 0.0) -> GroundReactions:
+                             pivot_height: float = 0.0, kin=None) -> GroundReactions:
     """Top-down: the ground reaction each foot must supply for the observed motion.
 
     The whole-body Newton–Euler balance (inverse dynamics with no external load) gives the
@@ -256,6 +256,8 @@ def predict_ground_reactions(model: SagittalModel, q, qd, qdd, phases: ContactPh
     upper-body markers (``rate`` Hz needed with it). The rigid HAT cannot swing its arms;
     where this is given, the HAT's momentum rate uses it: the total force gains
     m_HAT (a_measured - a_rigid), and the whole-body centre of mass uses it too.
+    kin : the segment kinematics of q, qd, qdd (frames flattened over a batch) when the
+    caller has them already.
     """
     from .dynamics import inverse_dynamics
     from .model import segment_kinematics
@@ -269,7 +271,7 @@ def predict_ground_reactions(model: SagittalModel, q, qd, qdd, phases: ContactPh
     reps = int(np.prod(batch, dtype=int))
     q, qd, qdd = (np.reshape(a, (-1, 9)) for a in (q, qd, qdd))
     tau = inverse_dynamics(model, q, qd, qdd)
-    kin = segment_kinematics(model, q, qd, qdd)
+    kin = segment_kinematics(model, q, qd, qdd) if kin is None else kin
     contact = np.tile(phases.contact, (reps, 1))
     weights = np.tile(share_weights(model, kin, phases, rule), (reps, 1))
     total = tau[:, :2]
