@@ -131,7 +131,9 @@ def test_overdamped_and_sinusoidal_source():
 
 # ----------------------------------------------------------------------------- conservation
 
-def conservative_graph():
+def lossless_graph() -> BondGraph:
+    """Three inertias and three compliances through a 0-junction, a transformer and a
+    gyrator: no resistor, no source."""
     g = BondGraph("lossless")
     g.add(One("a"), I("m1", 1.0), C("k1", 0.5), Zero("b"), C("k2", 0.2), TF("tf", 2.0),
           One("c"), I("m2", 3.0), GY("gy", 1.5), One("d"), I("L", 0.7), C("cap", 0.4))
@@ -141,7 +143,11 @@ def conservative_graph():
     g.chain("b", "tf", "c", "m2")
     g.chain("c", "gy", "d", "L")
     g.connect("d", "cap")
-    return StateEquations(g)
+    return g
+
+
+def conservative_graph():
+    return StateEquations(lossless_graph())
 
 
 def test_conservative_graph_keeps_energy_and_balances_power():

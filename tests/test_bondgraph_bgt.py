@@ -17,6 +17,8 @@ import pytest
 bgt = pytest.importorskip("BondGraphTools")
 sp = pytest.importorskip("sympy")
 
+from test_bondgraph import lossless_graph
+
 from animuscle.bondgraph import (
     GY,
     INPUT,
@@ -130,17 +132,9 @@ def test_mass_spring_damper():
 
 
 def test_lossless_graph_with_transformer_and_gyrator():
-    g = BondGraph("lossless")
-    g.add(Se("push"), One("a"), I("m1", 1.0), C("k1", 0.5), Zero("b"), C("k2", 0.2),
-          TF("tf", 2.0), One("c"), I("m2", 3.0), GY("gy", 1.5), One("d"), I("L", 0.7),
-          C("cap", 0.4))
+    g = lossless_graph()
+    g.add(Se("push"))
     g.connect("push", "a")
-    g.connect("a", "m1")
-    g.connect("a", "k1")
-    g.chain("a", "b", "k2")
-    g.chain("b", "tf", "c", "m2")
-    g.chain("c", "gy", "d", "L")
-    g.connect("d", "cap")
     compare(g)
 
 
