@@ -21,8 +21,9 @@ sum of squares of these residuals, each made dimensionless (m g the body weight)
   W_FORCE · max(0, -F_y) / (m g) (the floor only pushes), W_FORCE · max(0, |F_x| - μ F_y)
   / (m g) (friction cone, μ = :data:`animuscle.blend.metrics.FRICTION`), and W_COP · the
   distance (m) of c outside the support (the span of the feet in contact, from the
-  heel's contact area to the hallux); with neither foot in contact W_FORCE · |F + m g ŷ|
-  / (m g) would be needed (flight); walking keys never ask for it, so it is not there;
+  heel's contact area to the hallux). Frames with neither foot in contact get no
+  ground-reaction penalty: flight would need F = 0 (a W_FORCE · |F| / (m g) residual),
+  which is not there yet (walking has no flight phase);
 - joint limits: W_LIMIT · the angle (rad) outside :data:`JOINT_LIMITS`;
 - a pull towards the warm start, W_PRIOR · delta (m or rad).
 
