@@ -54,6 +54,12 @@ def _model_options(p: argparse.ArgumentParser) -> None:
                    help="how the whole-body GRF is shared in double support (default smooth)")
 
 
+def _usd_options(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--up-axis", choices=("Y", "Z"), default="Z", help="stage up axis (default Z)")
+    p.add_argument("--meters-per-unit", type=float, default=1.0, metavar="M",
+                   help="stage unit in metres (default 1; 0.01 for Unreal's centimetres)")
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="animuscle",
@@ -102,9 +108,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("trial", type=Path, metavar="TRIAL.c3d")
     p.add_argument("-o", "--output", type=Path, required=True, metavar="OUT.usda|.usdc|.usdz",
                    help="output file; the format follows the extension")
-    p.add_argument("--up-axis", choices=("Y", "Z"), default="Z", help="stage up axis (default Z)")
-    p.add_argument("--meters-per-unit", type=float, default=1.0, metavar="M",
-                   help="stage unit in metres (default 1; 0.01 for Unreal's centimetres)")
+    _usd_options(p)
     p.add_argument("--frames", metavar="A:B",
                    help="first and last trial frame to export, inclusive (either may be left out)")
     p.add_argument("--no-muscles", action="store_true",
@@ -145,7 +149,14 @@ def build_parser() -> argparse.ArgumentParser:
                                    "frames, rebuild every frame between them with each method and "
                                    "compare with the real frames left out. Transition (two trials, "
                                    "--from/--to/--window): from A at TA into B at TB, B moved to "
-                                   "continue A. Writes the trajectories as NPZ.")
+                                   "continue A. -o by extension: USD, one file with one SkelRoot "
+                                   "per method (/<clip>/spline, /<clip>/physical, ...) holding "
+                                   "<method>_skeleton, <method>_animation and the segment meshes "
+                                   "<method>_hat, ..., so that an importer keeps the methods apart "
+                                   "(Blender: one armature and action per method); time code = "
+                                   "the trial's frame (a transition: A's), timeCodesPerSecond = "
+                                   "capture rate; or NPZ, every method's trajectories. Give -o "
+                                   "twice for both. Unreal: --meters-per-unit 0.01.")
     p.add_argument("trials", type=Path, nargs="+", metavar="TRIAL.c3d", help="one trial, or A and B")
     p.add_argument("--keys", metavar="every:N|T1,T2,...",
                    help="key frames: every N frames, or times in seconds (in-betweening)")
@@ -155,9 +166,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--method", choices=("physical", "spline", "crossfade", "inertialize", "all"),
                    default="all", help="in-betweening: physical, spline, crossfade; transition: "
                                        "inertialize, crossfade (default all)")
-    p.add_argument("-o", "--output", type=Path, required=True, metavar="OUT.npz",
-                   help="trajectories of every method (NPZ)")
-    p.add_argument("--force", action="store_true", help="replace an existing output")
+    p.add_argument("-o", "--output", type=Path, required=True, action="append",
+                   metavar="OUT.usda|.usdc|.usdz|.usd|.npz",
+                   help="output file, the format by extension: USD (skeleton animation of every "
+                        "method) or NPZ (trajectories); repeat -o for several")
+    _usd_options(p)
+    p.add_argument("--force", action="store_true", help="replace existing outputs")
     _model_options(p)
     _common(p)
     return parser
@@ -392,14 +406,75 @@ def cmd_sit_to_stand(args) -> int:
     return 0
 
 
+def _blend_outputs(args) -> tuple[list[Path], list[Path]]:
+    """The NPZ and the USD outputs of ``blend`` (and the stage unit), checked before any work."""
+    # the edge: animuscle's modules never import exporters
+    from exporters.usd import SUFFIXES, ExportError
+
+    paths, force = args.output, args.force
+
+    npz, usd = [], []
+    for path in paths:
+        suffix = path.suffix.lower()
+        if suffix not in (".npz", *SUFFIXES):
+            raise OutputError(f"{path}: blend writes NPZ or USD; unknown extension "
+                              f"{path.suffix or '(none)'!r}, use .npz or one of {', '.join(SUFFIXES)}")
+        if path.exists() and not force:
+            raise OutputError(f"{path}: exists; use --force to replace it")
+        if not path.parent.is_dir():
+            raise OutputError(f"{path.parent}: output folder does not exist")
+        (npz if suffix == ".npz" else usd).append(path)
+    resolved = [p.resolve() for p in paths]
+    for k, path in enumerate(resolved):
+        if path in resolved[:k]:
+            raise OutputError(f"{paths[k]}: given twice as an output")
+    if usd:
+        try:
+            import pxr  # noqa: F401  (usd-core)
+        except ImportError as exc:
+            raise AnimuscleError(f"USD output needs usd-core: pip install usd-core ({exc})") from None
+        if not (np.isfinite(args.meters_per_unit) and args.meters_per_unit > 0):
+            raise ExportError(f"{usd[0]}: --meters-per-unit must be positive, got {args.meters_per_unit:g}")
+    return npz, usd
+
+
+def _write_blend_usd(report, analyses, args, path) -> dict:
+    """Every method's trajectory as a SkelRoot of one stage (exporters.usd.export_animations):
+    time code = the trial's frame (in-betweening) or A's (a transition, on A's clock);
+    the skeleton is the trial's model (B's for a transition: the window lands on B)."""
+    from exporters.usd import export_animations
+
+    a = analyses[0]
+    rate = 1.0 / float(np.median(np.diff(a.kin.time)))
+    frames = np.asarray(a.kin.frames)
+    target = analyses[-1]
+    if "frames" in report:
+        codes = frames[np.asarray(report["frames"])]
+        name = Path(a.path).stem
+        blend = {"kind": "inbetween", "keys": args.keys}
+    else:
+        codes = frames[0] + np.round(np.asarray(report["time"]) * rate).astype(np.int64)
+        name = f"{Path(a.path).stem}_to_{Path(target.path).stem}"
+        blend = {"kind": "transition", "from_s": args.t_from, "to_s": args.t_to,
+                 "window_s": args.window, "target": Path(target.path).name}
+    metadata = {"source": Path(a.path).name, "mass_kg": float(target.mass),
+                "blend": {**blend, "gaps_s": np.asarray(report["gaps"], dtype=float).reshape(-1, 2)}}
+    return export_animations(target.model, report["trajectories"], codes, path, name=name,
+                             rate=rate, up_axis=args.up_axis,
+                             meters_per_unit=args.meters_per_unit, metadata=metadata,
+                             prim_data=report["methods"], force=args.force)
+
+
 def cmd_blend(args) -> int:
+    """In-betweening or a transition by every method asked; writes each output in
+    ``args.output`` by its extension: USD (:func:`exporters.usd.export_animations`, one
+    SkelRoot per method, named by it) or NPZ (:func:`animuscle.blend.report.write_npz`)."""
     from .analysis import analyze_trial
     from .blend import BlendError, compare_inbetween
     from .blend.report import parse_keys, transition_report, write_npz
     from .trial import load_trial
 
-    if args.output.suffix.lower() != ".npz":
-        raise OutputError(f"{args.output}: blend writes .npz (USD output is not there yet)")
+    npz, usd = _blend_outputs(args)
     analyses = [analyze_trial(load_trial(path, mass=args.mass), table=args.table,
                               cutoff=args.cutoff, rule=args.rule)
                 for path in _progress(args.trials, args, desc="analyse", unit="trial")]
@@ -419,14 +494,24 @@ def cmd_blend(args) -> int:
         report = transition_report(*analyses, args.t_from, args.t_to, args.window, methods)
     else:
         raise BlendError(f"blend takes one trial (in-betweening) or two (a transition), got {len(analyses)}")
-    write_npz(report, args.output, force=args.force)
-    summary = {"gaps": report["gaps"], "methods": report["methods"], "output": str(args.output)}
+    for path in npz:
+        write_npz(report, path, force=args.force)
+    usd_summaries = [_write_blend_usd(report, analyses, args, path) for path in usd]
+    outputs = [str(p) for p in args.output]
+    summary = {"gaps": report["gaps"], "methods": report["methods"], "output": outputs[0],
+               "outputs": outputs}
     if args.json:
         print(json.dumps(summary))
     elif not args.quiet:
         for name, m in report["methods"].items():
             print(f"{name:12s} " + "  ".join(f"{k} {v:.3g}" for k, v in m.items() if v is not None))
-        print(f"wrote {args.output}")
+        for path in npz:
+            print(f"wrote {path}")
+        for info in usd_summaries:
+            print(f"wrote {info['path']}: {len(info['skeletons'])} skeleton(s) "
+                  f"({', '.join(p.rsplit('/', 1)[-1] for p in info['skeletons'])}), "
+                  f"{info['frames']} frames (time codes {info['start_time_code']}-"
+                  f"{info['end_time_code']} at {info['time_codes_per_second']:g}/s)")
     return 0
 
 

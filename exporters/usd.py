@@ -13,6 +13,10 @@ The stage (``/<Trial>`` is the default prim, an untransformed Xform)::
             predicted_r, ...      BasisCurves, one segment per frame from the centre of
                                   pressure along the force (1 mm per N by default)
 
+:func:`export_animations` writes several animations of one skeleton (``animuscle blend``:
+one per method) to one stage, one SkelRoot each, ``/<Clip>/<method>``, its prims named
+``<method>_skeleton``, ``<method>_animation``, ``<method>_hat``, ... (no muscles).
+
 Joints (paths, parents first, one root): ``pelvis``, ``pelvis/neck`` (the HAT's top, hip to
 shoulders), ``pelvis/hip_r``, ``pelvis/hip_r/knee_r``, ``.../ankle_r``, ``.../toe_r``
 and the same on the left. Every last path element is unique (Blender names bones by it).
@@ -57,6 +61,7 @@ __all__ = [
     "UnknownFormatError",
     "axis_matrix",
     "check_output",
+    "export_animations",
     "export_usd",
     "joint_world_positions",
     "parse_frames",
@@ -313,16 +318,13 @@ def export_usd(analysis, path, *, up_axis: str = "Z", meters_per_unit: float = 1
 
     Returns a summary dict (path, frames, time codes, joints, meshes, vertices).
     """
-    from pxr import Gf, Sdf, Usd, UsdGeom, UsdSkel, Vt
+    from pxr import Usd, UsdGeom, Vt
 
     path = Path(path)
     suffix = check_output(path, force=force)
-    m = axis_matrix(up_axis)
-    if not (np.isfinite(meters_per_unit) and meters_per_unit > 0):
-        raise ExportError(f"meters per unit must be positive, got {meters_per_unit!r}")
+    m, scale = _stage_axes(up_axis, meters_per_unit)
     if int(blendshapes) != blendshapes or blendshapes < 0:
         raise ExportError(f"the number of blend shapes must be an integer >= 0, got {blendshapes!r}")
-    scale = 1.0 / meters_per_unit
     kin, model = analysis.kin, analysis.model
     try:
         mask = _frame_mask(frames, np.asarray(kin.frames))
@@ -330,67 +332,16 @@ def export_usd(analysis, path, *, up_axis: str = "Z", meters_per_unit: float = 1
         raise FrameRangeError(f"{Path(analysis.path).name}: {exc}") from None
     q = kin.q[mask]
     codes = np.asarray(kin.frames)[mask].astype(float)
-    rate = 1.0 / float(np.median(np.diff(kin.time))) if len(kin.time) > 1 else 100.0
-    rate = float(round(rate, 6))
+    rate = _rate(kin.time)
 
-    # a crate-backed anonymous layer takes time samples several times faster than a text one
-    stage = Usd.Stage.Open(Sdf.Layer.CreateAnonymous("animuscle.usdc"))
-    UsdGeom.SetStageUpAxis(stage, UsdGeom.Tokens.z if up_axis == "Z" else UsdGeom.Tokens.y)
-    UsdGeom.SetStageMetersPerUnit(stage, meters_per_unit)
-    stage.SetTimeCodesPerSecond(rate)
-    stage.SetFramesPerSecond(rate)
-    stage.SetStartTimeCode(codes[0])
-    stage.SetEndTimeCode(codes[-1])
-    layer = stage.GetRootLayer()
-    layer.customLayerData = {"animuscle": {
+    stage = _new_stage(Path(analysis.path).stem, up_axis, meters_per_unit, rate, codes, {
         "source": Path(analysis.path).name, "version": __version__, "rate_hz": rate,
         "frames": Vt.IntArray([int(codes[0]), int(codes[-1])]),
         "axes": f"animuscle x forward, y up, z right -> {up_axis} up",
-        "table": model.table, "mass_kg": float(analysis.mass)}}
-    root = UsdGeom.Xform.Define(stage, f"/{_prim_name(Path(analysis.path).stem)}")
-    stage.SetDefaultPrim(root.GetPrim())
-    rp = root.GetPath()
-
-    skel_root = UsdSkel.Root.Define(stage, rp.AppendChild("Skel"))
-    skeleton = UsdSkel.Skeleton.Define(stage, skel_root.GetPath().AppendChild("Skeleton"))
-    anim = UsdSkel.Animation.Define(stage, skel_root.GetPath().AppendChild("Animation"))
-    joints = Vt.TokenArray([j.path for j in JOINTS])
-    skeleton.CreateJointsAttr(joints)
-    skeleton.CreateJointNamesAttr(Vt.TokenArray([j.path.rsplit("/", 1)[-1] for j in JOINTS]))
-    rest_angle, rest_pos = _joint_world(model, rest_pose(model)[None])
-    bind = _world_matrices(rest_angle[0], rest_pos[0], m, scale)
-    skeleton.CreateBindTransformsAttr(Vt.Matrix4dArray.FromNumpy(bind))
-    rt, _, rel = _local_transforms(rest_angle, rest_pos, m, scale)
-    rest_local = _world_matrices(rel[0], rt[0] @ m / scale, m, scale)  # translation back to animuscle axes
-    skeleton.CreateRestTransformsAttr(Vt.Matrix4dArray.FromNumpy(rest_local))
-    UsdSkel.BindingAPI.Apply(skeleton.GetPrim()).CreateAnimationSourceRel().SetTargets([anim.GetPath()])
-
-    angle, pos = _joint_world(model, q)
-    translation, quat, _ = _local_transforms(angle, pos, m, scale)
-    translation, quat = translation.astype(np.float32), quat.astype(np.float32)
-    anim.CreateJointsAttr(joints)
-    t_attr, r_attr = anim.CreateTranslationsAttr(), anim.CreateRotationsAttr()
-    s_attr = anim.CreateScalesAttr()
-    ones = Vt.Vec3hArray([Gf.Vec3h(1, 1, 1)] * len(JOINTS))
-    for i, c in enumerate(codes):
-        tc = Usd.TimeCode(c)
-        t_attr.Set(Vt.Vec3fArray.FromNumpy(translation[i]), tc)
-        r_attr.Set(Vt.QuatfArray.FromNumpy(quat[i]), tc)
-        s_attr.Set(ones, tc)
-
-    for name, (corners, quads) in _segment_boxes(model, rest_pos[0]).items():
-        mesh = UsdGeom.Mesh.Define(stage, skel_root.GetPath().AppendChild(name))
-        pts = scale * corners @ m.T
-        mesh.CreatePointsAttr(Vt.Vec3fArray.FromNumpy(pts.astype(np.float32)))
-        mesh.CreateFaceVertexCountsAttr(Vt.IntArray([4] * len(quads)))
-        mesh.CreateFaceVertexIndicesAttr(Vt.IntArray(quads.ravel().tolist()))
-        mesh.CreateExtentAttr(Vt.Vec3fArray.FromNumpy(np.stack([pts.min(0), pts.max(0)]).astype(np.float32)))
-        mesh.CreateSubdivisionSchemeAttr(UsdGeom.Tokens.none)
-        binding = UsdSkel.BindingAPI.Apply(mesh.GetPrim())
-        binding.CreateSkeletonRel().SetTargets([skeleton.GetPath()])
-        binding.CreateJointIndicesPrimvar(True, 1).Set(Vt.IntArray([_SEGMENT_JOINT[name]]))
-        binding.CreateJointWeightsPrimvar(True, 1).Set(Vt.FloatArray([1.0]))
-        binding.CreateGeomBindTransformAttr(Gf.Matrix4d(1.0))
+        "table": model.table, "mass_kg": float(analysis.mass)})
+    rp = stage.GetDefaultPrim().GetPath()
+    skel_root, skeleton, anim, angle, pos, rest_pos = _write_skeleton(
+        stage, rp.AppendChild("Skel"), model, q, codes, m, scale)
 
     n_vertices, fits = {}, {}
     shape_names, shape_weights = [], []
@@ -425,6 +376,189 @@ def export_usd(analysis, path, *, up_axis: str = "Z", meters_per_unit: float = 1
             "end_time_code": int(codes[-1]), "time_codes_per_second": rate, "up_axis": up_axis,
             "meters_per_unit": meters_per_unit, "joints": [j.path.rsplit("/", 1)[-1] for j in JOINTS],
             "muscle_vertices": n_vertices if muscles else {}, "blendshapes": fits, "grf": bool(grf)}
+
+
+def _stage_axes(up_axis: str, meters_per_unit: float) -> tuple[np.ndarray, float]:
+    """The axis matrix and the length scale (stage units per metre), checked."""
+    m = axis_matrix(up_axis)
+    if not (np.isfinite(meters_per_unit) and meters_per_unit > 0):
+        raise ExportError(f"meters per unit must be positive, got {meters_per_unit!r}")
+    return m, 1.0 / meters_per_unit
+
+
+def _rate(time) -> float:
+    """Frames per second of a (n,) s time axis (100 for a single frame)."""
+    rate = 1.0 / float(np.median(np.diff(time))) if len(time) > 1 else 100.0
+    return float(round(rate, 6))
+
+
+def _new_stage(name: str, up_axis: str, meters_per_unit: float, rate: float, codes,
+               layer_data: dict):
+    """An in-memory stage with its metadata (``layer_data`` as the root layer's
+    ``customLayerData["animuscle"]``) and the default prim ``/<name>``, an Xform (``name``
+    made a valid prim name)."""
+    from pxr import Sdf, Usd, UsdGeom
+
+    # a crate-backed anonymous layer takes time samples several times faster than a text one
+    stage = Usd.Stage.Open(Sdf.Layer.CreateAnonymous("animuscle.usdc"))
+    UsdGeom.SetStageUpAxis(stage, UsdGeom.Tokens.z if up_axis == "Z" else UsdGeom.Tokens.y)
+    UsdGeom.SetStageMetersPerUnit(stage, meters_per_unit)
+    stage.SetTimeCodesPerSecond(rate)
+    stage.SetFramesPerSecond(rate)
+    stage.SetStartTimeCode(float(codes[0]))
+    stage.SetEndTimeCode(float(codes[-1]))
+    stage.GetRootLayer().customLayerData = {"animuscle": layer_data}
+    root = UsdGeom.Xform.Define(stage, f"/{_prim_name(name)}")
+    stage.SetDefaultPrim(root.GetPrim())
+    return stage
+
+
+def _write_skeleton(stage, skel_root_path, model, q, codes, m, scale, *, skeleton_name="Skeleton",
+                    animation_name="Animation", mesh_prefix=""):
+    """A SkelRoot at ``skel_root_path`` holding a Skeleton, a SkelAnimation (q (n, 9) at
+    the time codes (n,)) and the rigidly skinned segment boxes (``<mesh_prefix><segment>``).
+
+    Returns (skel_root, skeleton, animation, joint angles (n, J), joint world positions
+    (n, J, 3) m, rest positions (1, J, 3) m), the last three in animuscle's frame.
+    """
+    from pxr import Gf, Usd, UsdGeom, UsdSkel, Vt
+
+    skel_root = UsdSkel.Root.Define(stage, skel_root_path)
+    skeleton = UsdSkel.Skeleton.Define(stage, skel_root_path.AppendChild(skeleton_name))
+    anim = UsdSkel.Animation.Define(stage, skel_root_path.AppendChild(animation_name))
+    joints = Vt.TokenArray([j.path for j in JOINTS])
+    skeleton.CreateJointsAttr(joints)
+    skeleton.CreateJointNamesAttr(Vt.TokenArray([j.path.rsplit("/", 1)[-1] for j in JOINTS]))
+    rest_angle, rest_pos = _joint_world(model, rest_pose(model)[None])
+    bind = _world_matrices(rest_angle[0], rest_pos[0], m, scale)
+    skeleton.CreateBindTransformsAttr(Vt.Matrix4dArray.FromNumpy(bind))
+    rt, _, rel = _local_transforms(rest_angle, rest_pos, m, scale)
+    rest_local = _world_matrices(rel[0], rt[0] @ m / scale, m, scale)  # translation back to animuscle axes
+    skeleton.CreateRestTransformsAttr(Vt.Matrix4dArray.FromNumpy(rest_local))
+    UsdSkel.BindingAPI.Apply(skeleton.GetPrim()).CreateAnimationSourceRel().SetTargets([anim.GetPath()])
+
+    angle, pos = _joint_world(model, q)
+    translation, quat, _ = _local_transforms(angle, pos, m, scale)
+    translation, quat = translation.astype(np.float32), quat.astype(np.float32)
+    anim.CreateJointsAttr(joints)
+    t_attr, r_attr = anim.CreateTranslationsAttr(), anim.CreateRotationsAttr()
+    s_attr = anim.CreateScalesAttr()
+    ones = Vt.Vec3hArray([Gf.Vec3h(1, 1, 1)] * len(JOINTS))
+    for i, c in enumerate(codes):
+        tc = Usd.TimeCode(float(c))
+        t_attr.Set(Vt.Vec3fArray.FromNumpy(translation[i]), tc)
+        r_attr.Set(Vt.QuatfArray.FromNumpy(quat[i]), tc)
+        s_attr.Set(ones, tc)
+
+    for name, (corners, quads) in _segment_boxes(model, rest_pos[0]).items():
+        mesh = UsdGeom.Mesh.Define(stage, skel_root_path.AppendChild(mesh_prefix + name))
+        pts = scale * corners @ m.T
+        mesh.CreatePointsAttr(Vt.Vec3fArray.FromNumpy(pts.astype(np.float32)))
+        mesh.CreateFaceVertexCountsAttr(Vt.IntArray([4] * len(quads)))
+        mesh.CreateFaceVertexIndicesAttr(Vt.IntArray(quads.ravel().tolist()))
+        mesh.CreateExtentAttr(Vt.Vec3fArray.FromNumpy(np.stack([pts.min(0), pts.max(0)]).astype(np.float32)))
+        mesh.CreateSubdivisionSchemeAttr(UsdGeom.Tokens.none)
+        binding = UsdSkel.BindingAPI.Apply(mesh.GetPrim())
+        binding.CreateSkeletonRel().SetTargets([skeleton.GetPath()])
+        binding.CreateJointIndicesPrimvar(True, 1).Set(Vt.IntArray([_SEGMENT_JOINT[name]]))
+        binding.CreateJointWeightsPrimvar(True, 1).Set(Vt.FloatArray([1.0]))
+        binding.CreateGeomBindTransformAttr(Gf.Matrix4d(1.0))
+    return skel_root, skeleton, anim, angle, pos, rest_pos
+
+
+def export_animations(model, animations: dict, time_codes, path, *, name: str, rate: float,
+                      up_axis: str = "Z", meters_per_unit: float = 1.0, metadata=None,
+                      prim_data=None, force: bool = False) -> dict:
+    """Several animations of one skeleton in one stage, a SkelRoot each (``animuscle blend``).
+
+    The stage (``/<name>`` is the default prim, an untransformed Xform)::
+
+        /<name>                         Xform
+            <a>                         SkelRoot, one per key a of ``animations`` (e.g. spline)
+                <a>_skeleton            Skeleton, the joints, bind and rest pose of export_usd
+                <a>_animation           SkelAnimation, time samples at ``time_codes``
+                <a>_hat, <a>_thigh_r, . Mesh, a box per segment, rigidly skinned
+
+    Every prim's name carries its animation's, so that importers, which name objects by
+    the last path element, give each its own: Blender an armature ``<a>_skeleton`` with
+    the action ``<a>_animation`` per animation, Unreal a skeletal mesh and animation
+    sequence each. The SkelRoots play in place, one over the other (no offset).
+
+    model : the :class:`animuscle.skeleton.model.SagittalModel` whose skeleton is animated.
+    animations : {name: (n, 9) q} (m, rad), the names valid prim names, at least one.
+    time_codes : (n,) strictly increasing integers; rate : time codes per second (Hz).
+    name : the default prim's name (made a valid prim name).
+    metadata : extra entries for the root layer's ``customLayerData["animuscle"]``.
+    prim_data : {animation: dict} set as that SkelRoot's ``customData["animuscle"]``.
+    In both, None values are left out, nested dicts kept, number arrays (n,) or (n, 2)
+    written as double[] or double2[].
+    Axes, units, atomic writing and ``force`` as in :func:`export_usd`.
+
+    Returns a summary dict (path, frames, time codes, joints, skeletons).
+    """
+    from pxr import Vt
+
+    path = Path(path)
+    suffix = check_output(path, force=force)
+    m, scale = _stage_axes(up_axis, meters_per_unit)
+    codes = np.asarray(time_codes)
+    if codes.ndim != 1 or codes.size == 0 or not np.all(np.isfinite(codes)) \
+            or np.any(codes != np.round(codes)) or np.any(np.diff(codes) <= 0):
+        raise ExportError(f"{path}: time codes must be strictly increasing integers (n,), "
+                          f"got shape {codes.shape}")
+    codes = codes.astype(float)
+    if not animations:
+        raise ExportError(f"{path}: no animation to write")
+    for key, q in animations.items():
+        if _prim_name(key) != key:
+            raise ExportError(f"{path}: animation name {key!r} is not a valid prim name")
+        q = np.asarray(q)
+        if q.shape != (codes.size, 9) or not np.all(np.isfinite(q)):
+            raise ExportError(f"{path}: animation {key!r} must be ({codes.size}, 9) finite q, "
+                              f"got shape {q.shape}")
+    if not (np.isfinite(rate) and rate > 0):
+        raise ExportError(f"{path}: rate must be positive, got {rate!r}")
+    rate = float(round(rate, 6))
+
+    stage = _new_stage(name, up_axis, meters_per_unit, rate, codes, {
+        **_usd_dict(metadata or {}), "version": __version__, "rate_hz": rate,
+        "frames": Vt.IntArray([int(codes[0]), int(codes[-1])]),
+        "axes": f"animuscle x forward, y up, z right -> {up_axis} up", "table": model.table,
+        "animations": Vt.StringArray(list(animations))})
+    rp = stage.GetDefaultPrim().GetPath()
+    skeletons = []
+    for key, q in animations.items():
+        skel_root = _write_skeleton(stage, rp.AppendChild(key), model, np.asarray(q, dtype=np.float64),
+                                    codes, m, scale, skeleton_name=f"{key}_skeleton",
+                                    animation_name=f"{key}_animation", mesh_prefix=f"{key}_")[0]
+        data = _usd_dict((prim_data or {}).get(key) or {})
+        if data:
+            skel_root.GetPrim().SetCustomDataByKey("animuscle", data)
+        skeletons.append(str(skel_root.GetPath()))
+
+    _export(stage, path, suffix, force)
+    return {"path": str(path), "frames": int(codes.size), "start_time_code": int(codes[0]),
+            "end_time_code": int(codes[-1]), "time_codes_per_second": rate, "up_axis": up_axis,
+            "meters_per_unit": meters_per_unit, "joints": [j.path.rsplit("/", 1)[-1] for j in JOINTS],
+            "skeletons": skeletons}
+
+
+def _usd_dict(data: dict) -> dict:
+    """A dict of plain values as USD dictionary values (see :func:`export_animations`)."""
+    from pxr import Vt
+
+    out = {}
+    for key, value in data.items():
+        if value is None:
+            continue
+        if isinstance(value, dict):
+            value = _usd_dict(value)
+        elif isinstance(value, (list, tuple, np.ndarray)):
+            array = np.asarray(value, dtype=np.float64)
+            value = Vt.Vec2dArray.FromNumpy(array) if array.ndim == 2 and array.shape[1] == 2 \
+                else Vt.DoubleArray.FromNumpy(array.reshape(-1))
+        out[key] = value
+    return out
 
 
 def _write_cache(stage, path, vertices, faces, codes, m, scale, block: int = 128):
