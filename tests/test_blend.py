@@ -311,6 +311,77 @@ def test_physical_correction_vanishes_to_second_order_at_the_keys():
     assert np.abs(B[0, 1:-1]).max() > 0.1
 
 
+def test_key_functions_are_the_piecewise_quintic_with_those_key_derivatives():
+    """The key velocity and acceleration functions against scipy's BPoly.from_derivatives:
+    zero at every key, the given first and second derivatives at the shared keys, zero
+    ones at the ends, quintic in between."""
+    from scipy.interpolate import BPoly
+
+    from animuscle.blend.physical import N_FREE, _correction_basis
+
+    keys = [0, 10, 22, 30]
+    gaps = list(zip(keys[:-1], keys[1:]))
+    G = _correction_basis(31, gaps, RATE)
+    assert G.shape == (3, 31, N_FREE * 3 + 4)
+    coef = np.zeros(G.shape[2])
+    u, w = np.array([0.3, -0.2]), np.array([0.5, 0.8])
+    coef[N_FREE * 3:] = np.ravel(np.stack([u, w], 1))
+    F = np.array([(22 - 0) / 2, (30 - 10) / 2])  # the mean of each key's two gaps, frames
+    ends = [0.0, 0.0, 0.0]
+    oracle = BPoly.from_derivatives(np.array(keys, float),
+                                    [ends, *([0.0, u[i] / F[i], w[i] / F[i] ** 2] for i in range(2)), ends])
+    frames = np.arange(31.0)
+    for d in range(3):
+        np.testing.assert_allclose(G[d] @ coef, oracle(frames, d) * RATE**d, atol=1e-10 * RATE**d)
+
+
+def test_jacobian_groups_share_no_residual_and_miss_no_dependency():
+    """Brute force over rows and basis functions: the sparsity holds every (row, column)
+    whose frames the basis function touches, and no residual row reads two columns of
+    one perturbation group."""
+    from animuscle.blend.physical import _correction_basis, _jacobian_structure
+
+    m = 41
+    G = _correction_basis(m, [(0, 8), (8, 20), (20, 27), (30, 40)], RATE)
+    pairs, frames = np.arange(m - 1), np.arange(m)
+    first = np.r_[np.repeat(pairs, 2), frames]
+    second = np.r_[np.repeat(pairs, 2) + 1, frames]
+    rows, cols, group = _jacobian_structure(G, first, second)
+    touches = (np.abs(G) > 0).any(0)
+    expected = {(r, 9 * j + i) for r in range(first.size) for j in range(G.shape[2])
+                if touches[first[r], j] or touches[second[r], j] for i in range(9)}
+    assert set(zip(rows.tolist(), cols.tolist())) == expected
+    seen = {}
+    for r, c in zip(rows, cols):
+        assert seen.setdefault((r, group[c]), c) == c, f"row {r} reads two columns of group {group[c]}"
+    assert group.max() + 1 < 9 * G.shape[2] / 2  # the colouring does share
+
+
+def test_slip_penalty_grows_like_its_absolute_value():
+    from animuscle.blend.physical import _l1
+
+    scale = 1e-4
+    r = np.array([-1e-2, -1e-7, 0.0, 1e-7, 1e-2])
+    huber = 2 * scale**2 * (np.sqrt(1 + (r / scale) ** 2) - 1)
+    np.testing.assert_allclose(_l1(r, scale) ** 2, huber, rtol=1e-9, atol=1e-30)
+    np.testing.assert_allclose(_l1(r[[1, 3]], scale), r[[1, 3]], rtol=1e-6)  # ~ r when small
+    np.testing.assert_allclose(_l1(r[[0, 4]], scale) ** 2, 2 * scale * np.abs(r[[0, 4]]), rtol=0.02)
+    assert np.all(np.sign(_l1(r, scale)) == np.sign(r))
+
+
+def test_support_distance_is_how_far_the_pressure_lies_outside_the_feet():
+    from animuscle.blend.physical import _support_distance
+    from animuscle.skeleton.contact import HEEL_MARKER_BEHIND_SOLE, TOE_MARKER_BEHIND_HALLUX
+
+    heel = np.array([[[0.0, 0.05], [0.5, 0.05]]] * 4)  # (n, side, xy): right at 0, left at 0.5
+    toe = heel + [0.15, 0.0]
+    contact = np.array([[True, False], [True, False], [True, True], [False, False]])
+    back, front = HEEL_MARKER_BEHIND_SOLE, 0.15 + TOE_MARKER_BEHIND_HALLUX
+    cop = np.array([back - 0.03, front + 0.01, 0.3, 9.0])
+    d = _support_distance(contact, heel, toe, cop)
+    np.testing.assert_allclose(d, [0.03, 0.01, 0.0, 0.0], atol=1e-12)
+
+
 def test_a_foot_down_at_both_keys_of_a_short_gap_stays_down():
     """No step fits in a gap shorter than STEP_TIME: a foot in contact at both of its keys
     stays so; over a longer gap the detected lift-off stands."""

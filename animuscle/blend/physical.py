@@ -1,44 +1,57 @@
 """The physical in-between (ours): the spline corrected towards physics.
 
-Over each gap between keys a < b the coordinates are the warm start w (the C2 spline
-through the keys, :func:`animuscle.blend.inbetween.spline`) plus a correction
-delta(t) = sum_i c_i N_i(t), a clamped uniform B-spline of degree 5 over the gap whose
-first three and last three coefficients are zero: delta, delta' and delta'' vanish at
-both keys, so the keys' poses, velocities and accelerations are the spline's and the
-gaps join C2. Its N_FREE free coefficients per coordinate and gap (all gaps in one
-problem) minimise, with ``scipy.optimize.least_squares`` (trust region reflective), the
-sum of squares of these residuals, each made dimensionless (m g the body weight):
+The coordinates are the warm start w (the C2 spline through the keys,
+:func:`animuscle.blend.inbetween.spline`) plus a correction delta(t), in each gap between
+keys a < b a clamped B-spline of degree 5 (a quintic polynomial piece per knot span):
+
+- N_FREE interior functions per gap and coordinate, those of a clamped uniform B-spline
+  whose first three and last three coefficients are zero (they vanish with their first
+  two derivatives at both keys);
+- at every key shared by two gaps, two functions that change the key's velocity and its
+  acceleration: quintic Hermite pieces on both gaps (:func:`_correction_basis`).
+
+delta is zero at every key, so the keys' poses are kept; its first two derivatives are
+continuous across the keys, so the result is C2; at the first and last key they are
+zero, so the ends keep the warm start's velocity and acceleration (a transition's clips).
+The coefficients (all gaps in one problem) minimise, with
+``scipy.optimize.least_squares`` (trust region reflective), the sum of squares of these
+residuals, each made dimensionless (m g the body weight):
 
 - torque rate and effort: the six joint moments tau from inverse dynamics with the
   top-down predicted ground reactions (:func:`animuscle.skeleton.contact.predict_ground_reactions`,
   smooth sharing, on the contacts below), W_RATE · Δtau · rate / (m g) per frame pair and
   W_EFFORT · tau / (m g) per frame;
-- no sliding: W_SLIP · (floor slip, :func:`animuscle.blend.metrics.floor_slip`, m) per
-  frame pair at which a foot is in contact;
+- no sliding: W_SLIP · l1(floor slip, :func:`animuscle.blend.metrics.floor_slip`, m)
+  per frame pair at which a foot is in contact, where l1(r)² is the pseudo-Huber function
+  of scale SLIP_SCALE (:func:`_l1`): beyond SLIP_SCALE the penalty grows like |slip|, as
+  the skate metric sums it, so the solver prefers a few slips (where the keys force one)
+  to many small ones;
 - no penetration: W_FLOOR · max(0, floor - y) (m) of every heel and toe point;
 - plausible ground reaction, from the whole-body balance F = (F_x, F_y) (the total force
   the motion needs) and its centre of pressure c: with a foot in contact,
   W_FORCE · max(0, -F_y) / (m g) (the floor only pushes), W_FORCE · max(0, |F_x| - μ F_y)
   / (m g) (friction cone, μ = :data:`animuscle.blend.metrics.FRICTION`), and W_COP · the
   distance (m) of c outside the support (the span of the feet in contact, from the
-  heel's contact area to the hallux). Frames with neither foot in contact get no
-  ground-reaction penalty: flight would need F = 0 (a W_FORCE · |F| / (m g) residual),
-  which is not there yet (walking has no flight phase);
+  heel's contact area to the hallux); with neither foot in contact (flight),
+  W_FORCE · F / (m g): nothing outside pushes;
 - joint limits: W_LIMIT · the angle (rad) outside :data:`JOINT_LIMITS`;
 - a pull towards the warm start, W_PRIOR · delta (m or rad).
 
 Velocities and accelerations are analytic (the spline's derivatives plus the basis
-functions' derivatives). The Jacobian is by forward differences; each residual depends
-only on its own gap's coefficients, so one column of every gap is perturbed at once, and
-the 9 · N_FREE perturbed trajectories and the unperturbed one go through the residuals
-(and the C++ inverse dynamics) in one batched call per Jacobian, however many gaps there
-are. The trust-region steps are solved by LSMR, held to LSMR_ITERATIONS.
+functions' derivatives). The Jacobian is by forward differences. A residual reads one
+frame or one frame pair, and so only the few basis functions non-zero there; basis
+functions that no residual reads together are perturbed at once (a greedy colouring,
+:func:`_jacobian_structure`: N_FREE + 4 groups per coordinate however many gaps there
+are), and all the perturbed trajectories and the unperturbed one go through the
+residuals (and the C++ inverse dynamics) in one batched call per Jacobian. The
+trust-region steps are solved by LSMR, held to LSMR_ITERATIONS.
 
 Contacts come from the keys (:func:`key_contacts`), never from the frames left out: the
 trial's event detector run on the warm start, and a foot in contact at both keys of a
 gap shorter than STEP_TIME stays in contact throughout (no step fits in it).
 
-The weights, N_FREE, STEP_TIME and the joint limits are our choices (module constants).
+The weights, N_FREE, SLIP_SCALE, STEP_TIME and the joint limits are our choices (module
+constants).
 """
 
 from __future__ import annotations
@@ -59,7 +72,7 @@ __all__ = ["JOINT_LIMITS", "STEP_TIME", "correct_gaps", "hold_over_short_gaps", 
            "warm_start"]
 
 DEGREE = 5
-N_FREE = 5
+N_FREE = 3
 MIN_GAP = 6  # frames: shorter gaps keep the spline (too few frames to correct)
 LSMR_ITERATIONS = 60  # per trust-region step: the steps need not be exact, the gaps are separate
 STEP_TIME = 0.3  # s: no step (lift-off, swing, strike) fits in a shorter gap
@@ -69,10 +82,12 @@ STEP_TIME = 0.3  # s: no step (lift-off, swing, strike) fits in a shorter gap
 JOINT_LIMITS = np.radians([[-30.0, 125.0], [-10.0, 150.0], [-60.0, 40.0]])
 W_RATE, W_EFFORT, W_SLIP, W_FLOOR, W_PRIOR = 0.1, 0.02, 3000.0, 3000.0, 3.0
 W_FORCE, W_COP, W_LIMIT = 10.0, 100.0, 100.0
+SLIP_SCALE = 1e-4  # m: slips beyond this are penalised like |slip| (see _l1)
 
 
 def _gap_basis(m: int) -> np.ndarray:
-    """(3, m, N_FREE): the free basis functions and their first two derivatives per frame."""
+    """(3, m, N_FREE): the interior basis functions of a gap of m frames and their first
+    two derivatives per frame (all three vanish at both ends)."""
     n_coef = N_FREE + 6
     knots = clamped_uniform_knots(n_coef, DEGREE, 0.0, float(m - 1))
     span, vals = basis_functions(knots, DEGREE, np.arange(m, dtype=float), 2)
@@ -81,6 +96,29 @@ def _gap_basis(m: int) -> np.ndarray:
         for j in range(DEGREE + 1):
             out[d, np.arange(m), span - DEGREE + j] += vals[:, d, j]
     return out[:, :, 3:-3]
+
+
+# Quintic Hermite functions on s in [0, 1], zero at both ends with their first two
+# derivatives except one: unit slope at 0, unit curvature at 0, unit slope at 1, unit
+# curvature at 1. Rows: coefficients of s^0..s^5.
+_HERMITE = np.array([[0, 1, 0, -6, 8, -3],
+                     [0, 0, 0.5, -1.5, 1.5, -0.5],
+                     [0, 0, 0, -4, 7, -3],
+                     [0, 0, 0, 0.5, -1, 0.5]])
+
+
+def _hermite_basis(m: int) -> np.ndarray:
+    """(3, m, 4): the four functions of _HERMITE over m frames (s = frame / (m - 1)) and
+    their first two derivatives per frame."""
+    s = np.arange(m) / (m - 1)
+    powers = s[:, None] ** np.arange(6)
+    out = np.empty((3, m, 4))
+    c = _HERMITE.T  # (6, 4)
+    for d in range(3):
+        out[d] = powers @ c / (m - 1) ** d
+        c = c[1:] * np.arange(1, c.shape[0])[:, None]
+        c = np.vstack([c, np.zeros((1, 4))])
+    return out
 
 
 def key_contacts(model, warm, keys, rate: float) -> np.ndarray:
@@ -108,6 +146,73 @@ def hold_over_short_gaps(contact, keys, rate: float) -> np.ndarray:
     return out
 
 
+def _l1(r, scale: float) -> np.ndarray:
+    """r where |r| << scale, sign(r) sqrt(2 scale |r|) where |r| >> scale: its square is the
+    pseudo-Huber function 2 scale² (sqrt(1 + (r / scale)²) - 1), which grows like |r|, so
+    that least squares on it penalises the sum of |r| (as the skate metric counts) rather
+    than of r², and prefers a few slips to many small ones."""
+    return np.sign(r) * scale * np.sqrt(2.0 * (np.sqrt(1.0 + (r / scale) ** 2) - 1.0))
+
+
+def _correction_basis(m: int, gaps, rate: float) -> np.ndarray:
+    """(3, m, n_basis): the correction's basis functions over the m frames and their first
+    two time derivatives (per s).
+
+    Per gap (a, b), N_FREE interior functions (:func:`_gap_basis`). Per key shared by two
+    gaps (not the first or last key), two more that change the key's velocity and
+    acceleration, and with them both gaps': on the gap before, the quintic Hermite
+    functions of unit slope and unit curvature at its end, on the gap after those at its
+    start, scaled so that a unit coefficient changes the key's velocity by 1 / F per frame
+    and its acceleration by 1 / F² per frame², F the mean of the two gaps' lengths in
+    frames (so the coefficients are in rad or m, like the interior ones).
+    """
+    shared = [k for k in range(1, len(gaps)) if gaps[k - 1][1] == gaps[k][0]]
+    G = np.zeros((3, m, N_FREE * len(gaps) + 2 * len(shared)))
+    for g, (a, b) in enumerate(gaps):
+        G[:, a:b + 1, g * N_FREE:(g + 1) * N_FREE] = _gap_basis(b - a + 1)
+    col = N_FREE * len(gaps)
+    for k in shared:
+        (a, key), (_, b) = gaps[k - 1], gaps[k]
+        f = 0.5 * (b - a)
+        before, after = _hermite_basis(key - a + 1), _hermite_basis(b - key + 1)
+        for d in range(2):  # slope, then curvature
+            G[:, a:key + 1, col + d] = before[..., 2 + d] * ((key - a) / f) ** (d + 1)
+            G[:, key:b + 1, col + d] = after[..., d] * ((b - key) / f) ** (d + 1)
+        col += 2
+    G[1] *= rate
+    G[2] *= rate**2
+    return G
+
+
+def _jacobian_structure(G, first, second) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The Jacobian's non-zeros (rows, cols) and each column's perturbation group.
+
+    G : (3, m, n_basis) the basis; first, second : (n_rows,) the two frames each residual
+    row reads (equal for one-frame rows). The parameters x are the coefficients c
+    (n_basis, 9) raveled. Row r reads column (j, i) when basis function j or its
+    derivatives are non-zero at either of r's frames. Columns that share no row go in one
+    group (a greedy colouring of the basis functions, times the 9 coordinates).
+    """
+    from scipy.sparse import csr_matrix
+
+    touches = (np.abs(G) > 0).any(0)  # (m, n_basis)
+    m, n_basis = touches.shape
+    reads = csr_matrix((np.ones(2 * first.size), (np.tile(np.arange(first.size), 2),
+                                                    np.r_[first, second])), shape=(first.size, m))
+    S = (reads @ csr_matrix(touches.astype(float))).tocsr()
+    S.data[:] = 1.0
+    conflict = (S.T @ S).tolil()
+    colour = np.full(n_basis, -1)
+    for j in range(n_basis):
+        used = {colour[i] for i in conflict.rows[j] if colour[i] >= 0}
+        colour[j] = next(c for c in itertools.count() if c not in used)
+    rows_b, cols_b = S.nonzero()
+    rows = np.repeat(rows_b, 9)
+    cols = (cols_b[:, None] * 9 + np.arange(9)).ravel()
+    group = (colour[:, None] * 9 + np.arange(9)).ravel()
+    return rows, cols, group
+
+
 def _support_distance(contact, heel, toe, cop_x) -> np.ndarray:
     """(..., n) m: how far the total centre of pressure lies outside the feet in contact.
 
@@ -124,7 +229,7 @@ def _support_distance(contact, heel, toe, cop_x) -> np.ndarray:
 
 
 def correct_gaps(model, warm, warm_d, warm_dd, gaps, contact, rate: float, floor: float,
-                 max_nfev: int = 30, jacobian: str = "batched") -> np.ndarray:
+                 max_nfev: int = 15, jacobian: str = "batched") -> np.ndarray:
     """The warm start corrected over ``gaps`` (see the module docstring); returns (m, 9).
 
     warm, warm_d, warm_dd : (m, 9) the warm start and its first two time derivatives
@@ -144,16 +249,7 @@ def correct_gaps(model, warm, warm_d, warm_dd, gaps, contact, rate: float, floor
     gaps = [(int(a), int(b)) for a, b in gaps if b - a >= MIN_GAP]
     if not gaps:
         return warm.copy()
-    # One global basis: columns gap-major, N_FREE per gap.
-    G = np.zeros((3, m, N_FREE * len(gaps)))
-    frame_gap = np.full(m, -1)  # the gap whose interior holds the frame (keys: none)
-    pair_gap = np.full(m - 1, -1)  # the gap holding the frame pair (f, f + 1)
-    for g, (a, b) in enumerate(gaps):
-        G[:, a:b + 1, g * N_FREE:(g + 1) * N_FREE] = _gap_basis(b - a + 1)
-        frame_gap[a + 1:b] = g
-        pair_gap[a:b] = g
-    G[1] *= rate
-    G[2] *= rate**2
+    G = _correction_basis(m, gaps, rate)
     phases = _phases(contact)
     pair_contact = contact[:-1] & contact[1:]
     in_contact = contact.any(1)
@@ -182,41 +278,41 @@ def correct_gaps(model, warm, warm_d, warm_dd, gaps, contact, rate: float, floor
         return np.concatenate([
             (np.diff(tau, axis=1) * (rate * W_RATE)).reshape(size, -1),
             (tau * W_EFFORT).reshape(size, -1),
-            (floor_slip(model, q, floor, kin) * pair_contact * W_SLIP).reshape(size, -1),
+            (_l1(floor_slip(model, q, floor, kin), SLIP_SCALE) * pair_contact * W_SLIP).reshape(size, -1),
             (np.clip(floor - y, 0.0, None) * W_FLOOR).reshape(size, -1),
             np.clip(-total[..., 1], 0.0, None) * in_contact * W_FORCE,
             np.clip(cone, 0.0, None) * in_contact * W_FORCE,
+            (total * ~in_contact[:, None] * W_FORCE).reshape(size, -1),
             support * W_COP,
             ((np.clip(lo - q[..., 3:], 0.0, None) + np.clip(q[..., 3:] - hi, 0.0, None))
              * W_LIMIT).reshape(size, -1),
             (delta * W_PRIOR).reshape(size, -1),
         ], axis=1)
 
-    # Which gap each residual row belongs to, in the order above (-1: none).
-    row_gap = np.concatenate([np.repeat(pair_gap, 6), np.repeat(frame_gap, 6), np.repeat(pair_gap, 2),
-                              np.repeat(frame_gap, 4), frame_gap, frame_gap, frame_gap,
-                              np.repeat(frame_gap, 6), np.repeat(frame_gap, 9)])
-    per_gap = 9 * N_FREE
-    n_x = per_gap * len(gaps)
-    x_gap = np.arange(n_x) // per_gap  # x is c (N_FREE n_gaps, 9) raveled, gap-major
-    rows, cols = np.nonzero(row_gap[:, None] == x_gap[None, :])
+    # The frames each residual row reads, in the order above (pairs f, f + 1; frames f, f).
+    pairs, frames = np.arange(m - 1), np.arange(m)
+    blocks = [(pairs, 6), (frames, 6), (pairs, 2), (frames, 4), (frames, 1), (frames, 1),
+              (frames, 2), (frames, 1), (frames, 6), (frames, 9)]
+    first = np.concatenate([np.repeat(f, k) for f, k in blocks])
+    second = first + np.concatenate([np.full(f.size * k, f is pairs, dtype=int) for f, k in blocks])
+    rows, cols, group = _jacobian_structure(G, first, second)
+    n_x = 9 * G.shape[2]
+    n_groups = group.max() + 1
     step = 1e-6
 
     def batched_jacobian(x):
-        """Forward differences, one column of every gap perturbed at once: residuals of
-        different gaps never share a coefficient (the block sparsity)."""
-        trial = np.repeat(x[None], per_gap + 1, axis=0)
-        for j in range(per_gap):
-            trial[j + 1, j::per_gap] += step
+        """Forward differences, every column of a group perturbed at once: no residual
+        row reads two columns of one group (the sparsity)."""
+        trial = np.repeat(x[None], n_groups + 1, axis=0)
+        trial[group + 1, np.arange(n_x)] += step
         r = residuals(trial)
-        local = cols % per_gap
-        vals = (r[local + 1, rows] - r[0, rows]) / step
-        return csr_matrix((vals, (rows, cols)), shape=(row_gap.size, n_x))
+        vals = (r[group[cols] + 1, rows] - r[0, rows]) / step
+        return csr_matrix((vals, (rows, cols)), shape=(first.size, n_x))
 
     if jacobian == "batched":
         options = {"jac": batched_jacobian}
     elif jacobian == "scipy":
-        options = {"jac_sparsity": csr_matrix((np.ones(rows.size), (rows, cols)), shape=(row_gap.size, n_x)),
+        options = {"jac_sparsity": csr_matrix((np.ones(rows.size), (rows, cols)), shape=(first.size, n_x)),
                    "diff_step": step}
     else:
         raise BlendError(f"jacobian must be 'batched' or 'scipy', got {jacobian!r}")
