@@ -9,9 +9,15 @@ import numpy as np
 from .errors import BlendError, KeyFrameError
 from .inbetween import INBETWEEN_METHODS, check_keys, keys_every
 from .metrics import contact_heights, estimate_floor, trajectory_metrics
+from .physical_transition import physical_transition
 from .transition import TRANSITION_METHODS, transition, transition_frames
 
-__all__ = ["parse_keys", "transition_report", "write_npz"]
+__all__ = ["TRANSITION_REPORT_METHODS", "parse_keys", "transition_report", "write_npz"]
+
+TRANSITION_REPORT_METHODS = (*TRANSITION_METHODS, "physical")
+"""Every transition method :func:`transition_report` runs: the kinematic ones of
+:data:`animuscle.blend.transition.TRANSITION_METHODS` and ``physical``
+(:func:`animuscle.blend.physical_transition.physical_transition`)."""
 
 
 def _rate(analysis) -> float:
@@ -35,21 +41,28 @@ def parse_keys(spec: str, n_frames: int, rate: float) -> np.ndarray:
 
 
 def transition_report(a, b, t_from: float, t_to: float, window: float,
-                      methods=tuple(TRANSITION_METHODS)) -> dict:
-    """Every transition method from analysed trial a at t_from into b at t_to.
+                      methods=TRANSITION_REPORT_METHODS) -> dict:
+    """Every transition method from analysed trial a at t_from into b at t_to (s).
 
-    Contacts over the window are B's from t_to (what the window lands on); the floor is the
-    lower of the two trials' floors, the contact points' floor heights B's.
+    methods : names from :data:`TRANSITION_REPORT_METHODS`. The metrics of every method
+    use B's contacts from t_to (what the window lands on), the lower of the two trials'
+    floors and B's contact points' floor heights; ``physical`` runs on B's model with
+    that floor and finds its own contacts from the clips and its warm start
+    (:func:`animuscle.blend.physical_transition.transition_contacts`), not from these.
+    Returns ``{"gaps": [[start_s, end_s]], "methods": {name: metrics}, "trajectories":
+    {name: (m, 9) array}, "time": (m,) s}`` (times on A's clock).
     """
     rate = _rate(a)
     if abs(_rate(b) - rate) > 1e-6 * rate:
         raise BlendError(f"clips must share one rate: {a.path} at {rate:g} Hz, "
                          f"{b.path} at {_rate(b):g} Hz")
     for name in methods:
-        if name not in TRANSITION_METHODS:
+        if name not in TRANSITION_REPORT_METHODS:
             raise BlendError(f"unknown transition method {name!r}; choose from "
-                             f"{', '.join(TRANSITION_METHODS)}")
-    _, i_b, m = transition_frames(a.kin.q.shape[0], b.kin.q.shape[0], rate, t_from, t_to, window)
+                             f"{', '.join(TRANSITION_REPORT_METHODS)}")
+    # Only the cross-fade plays A on through the window.
+    _, i_b, m = transition_frames(a.kin.q.shape[0], b.kin.q.shape[0], rate, t_from, t_to, window,
+                                  need_a="crossfade" in methods)
     floor = min(estimate_floor(a.model, a.kin.q), estimate_floor(b.model, b.kin.q))
     heights = contact_heights(b.model, b.kin.q)
     contact = b.phases.contact[i_b:i_b + m]
@@ -57,7 +70,10 @@ def transition_report(a, b, t_from: float, t_to: float, window: float,
            "trajectories": {}, "time": float(t_from) + np.arange(m) / rate}
     for name in methods:
         start = time.perf_counter()
-        q = transition(a.kin.q, b.kin.q, rate, t_from, t_to, window, name)
+        if name == "physical":
+            q = physical_transition(b.model, a.kin.q, b.kin.q, rate, t_from, t_to, window, floor)
+        else:
+            q = transition(a.kin.q, b.kin.q, rate, t_from, t_to, window, name)
         seconds = time.perf_counter() - start
         out["trajectories"][name] = q
         out["methods"][name] = trajectory_metrics(b.model, q, rate, contact, floor,

@@ -13,8 +13,8 @@ at t_to + (m - 1) / rate.
   in Gears of War", GDC): switch to B at once and add an offset x(t) that decays to zero,
   q(k) = B(i_b + k) + x(k / rate). Per coordinate, with the offset, its rate and its
   acceleration at the switch, x0 = A - B, v0 = A' - B', a0 = A'' - B'' (at i_a and i_b;
-  derivatives by central differences), and the window T = (m - 1) / rate, x is the
-  quintic
+  the derivatives of each clip's quintic interpolating spline, :func:`clip_rates`), and
+  the window T = (m - 1) / rate, x is the quintic
 
       x(t) = x0 + v0 t + a0 t²/2 + c3 t³ + c4 t⁴ + c5 t⁵,
       c3 = -(3 a0 T² + 12 v0 T + 20 x0) / (2 T³),
@@ -35,8 +35,8 @@ import numpy as np
 
 from .errors import BlendError, TransitionError, WindowError
 
-__all__ = ["TRANSITION_METHODS", "align", "crossfade_transition", "inertialize",
-           "quintic_offset", "transition", "transition_frames"]
+__all__ = ["TRANSITION_METHODS", "align", "clip_rates", "crossfade_transition", "inertialize",
+           "inertialize_with_derivatives", "quintic_offset", "transition", "transition_frames"]
 
 
 def _q(q, name) -> np.ndarray:
@@ -78,8 +78,9 @@ def align(qa, qb, i_a: int, i_b: int) -> np.ndarray:
     return qb
 
 
-def quintic_offset(x0, v0, a0, duration: float, t) -> np.ndarray:
-    """x(t) of the module docstring for arrays x0, v0, a0 (d,) and times t (m,): (m, d).
+def quintic_offset(x0, v0, a0, duration: float, t, nu: int = 0) -> np.ndarray:
+    """x(t) of the module docstring (nu = 0), or its nu-th time derivative (nu = 1, 2:
+    per s, per s²), for arrays x0, v0, a0 (d,) and times t (m,) in s: (m, d).
 
     Exactly zero (with zero rate and acceleration) from t = duration on.
     """
@@ -90,26 +91,61 @@ def quintic_offset(x0, v0, a0, duration: float, t) -> np.ndarray:
     c3 = -(3 * a0 * T**2 + 12 * v0 * T + 20 * x0) / (2 * T**3)
     c4 = (3 * a0 * T**2 + 16 * v0 * T + 30 * x0) / (2 * T**4)
     c5 = -(a0 * T**2 + 6 * v0 * T + 12 * x0) / (2 * T**5)
-    x = x0 + t * (v0 + t * (a0 / 2 + t * (c3 + t * (c4 + t * c5))))
+    if nu == 0:
+        x = x0 + t * (v0 + t * (a0 / 2 + t * (c3 + t * (c4 + t * c5))))
+    elif nu == 1:
+        x = v0 + t * (a0 + t * (3 * c3 + t * (4 * c4 + t * 5 * c5)))
+    elif nu == 2:
+        x = a0 + t * (6 * c3 + t * (12 * c4 + t * 20 * c5))
+    else:
+        raise BlendError(f"quintic_offset gives derivatives 0, 1 or 2, not {nu!r}")
     return np.where(t_in >= T, 0.0, x)  # exactly zero at the end, not round-off
 
 
-def _derivatives(q, i, rate):
-    qd = np.gradient(q, 1.0 / rate, axis=0)
-    qdd = np.gradient(qd, 1.0 / rate, axis=0)
-    return q[i], qd[i], qdd[i]
+def clip_rates(q, rate: float, frames) -> tuple[np.ndarray, np.ndarray]:
+    """A clip's rate and acceleration (per s, per s²) at ``frames``: each (len(frames), d).
+
+    q : (n, d) at ``rate`` Hz. The derivatives of the clip's interpolating spline of
+    degree 5 (not-a-knot ends; degree 3 or 1 for clips of under 6 or 4 frames): one
+    smooth function through every sample, whose derivatives are the samples' to O(h⁴)
+    (h = 1 / rate); central differences (np.gradient twice) are off by about h² q⁗ / 3 in
+    the acceleration, a few rad/s² at 100 Hz in walking.
+    """
+    from scipy.interpolate import make_interp_spline
+
+    q = np.asarray(q, dtype=np.float64)
+    n = q.shape[0]
+    degree = 5 if n >= 6 else 3 if n >= 4 else 1
+    spline = make_interp_spline(np.arange(n, dtype=float), q, k=degree)
+    frames = np.asarray(frames, dtype=float)
+    return spline(frames, 1) * rate, spline(frames, 2) * rate**2
 
 
-def inertialize(qa, qb, rate: float, t_from: float, t_to: float, window: float) -> np.ndarray:
-    """The window (m, 9) by inertialization (see the module docstring)."""
+def inertialize_with_derivatives(qa, qb, rate: float, t_from: float, t_to: float,
+                                 window: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The inertialized window and its first two time derivatives, each (m, 9).
+
+    q = B + x (see the module docstring); q' = B' + x' and q'' = B'' + x'' (per s and s²),
+    B's from its spline (:func:`clip_rates`, as are the offset's v0 and a0) and x's exact
+    (the quintic's derivatives): the value and derivatives of one smooth function, which
+    at t_from has A's pose and A's spline rate and acceleration, and at the window's end
+    B's.
+    """
     qa, qb = _q(qa, "A"), _q(qb, "B")
     i_a, i_b, m = transition_frames(qa.shape[0], qb.shape[0], rate, t_from, t_to, window,
                                     need_a=False)
     qb = align(qa, qb, i_a, i_b)
-    xa, va, aa = _derivatives(qa, i_a, rate)
-    xb, vb, ab = _derivatives(qb, i_b, rate)
-    t = np.arange(m) / rate
-    return qb[i_b:i_b + m] + quintic_offset(xa - xb, va - vb, aa - ab, (m - 1) / rate, t)
+    va, aa = clip_rates(qa, rate, [i_a])
+    vb, ab = clip_rates(qb, rate, np.arange(i_b, i_b + m))
+    x0, v0, a0 = qa[i_a] - qb[i_b], va[0] - vb[0], aa[0] - ab[0]
+    t, T = np.arange(m) / rate, (m - 1) / rate
+    return tuple(b + quintic_offset(x0, v0, a0, T, t, nu)
+                 for nu, b in enumerate((qb[i_b:i_b + m], vb, ab)))
+
+
+def inertialize(qa, qb, rate: float, t_from: float, t_to: float, window: float) -> np.ndarray:
+    """The window (m, 9) by inertialization (see the module docstring)."""
+    return inertialize_with_derivatives(qa, qb, rate, t_from, t_to, window)[0]
 
 
 def crossfade_transition(qa, qb, rate: float, t_from: float, t_to: float,
