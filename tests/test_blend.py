@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import itertools
+
 import numpy as np
 import pytest
 from test_dynamics import random_model
@@ -301,12 +303,10 @@ def test_spline_beats_crossfade_every_10_frames(data_dir, trial):
 
 
 def test_physical_correction_vanishes_to_second_order_at_the_keys():
-    from animuscle.blend.physical import _gap_basis
-
-    from animuscle.blend.physical import N_FREE
+    from animuscle.blend.physical import _gap_basis, n_interior
 
     B = _gap_basis(21)
-    assert B.shape == (3, 21, N_FREE)
+    assert B.shape == (3, 21, n_interior(20))
     np.testing.assert_allclose(B[:, [0, -1]], 0.0, atol=1e-12)
     assert np.abs(B[0, 1:-1]).max() > 0.1
 
@@ -317,15 +317,16 @@ def test_key_functions_are_the_piecewise_quintic_with_those_key_derivatives():
     ones at the ends, quintic in between."""
     from scipy.interpolate import BPoly
 
-    from animuscle.blend.physical import N_FREE, _correction_basis
+    from animuscle.blend.physical import _correction_basis, n_interior
 
     keys = [0, 10, 22, 30]
-    gaps = list(zip(keys[:-1], keys[1:]))
+    gaps = list(itertools.pairwise(keys))
     G = _correction_basis(31, gaps, RATE)
-    assert G.shape == (3, 31, N_FREE * 3 + 4)
+    interior = sum(n_interior(b - a) for a, b in gaps)
+    assert G.shape == (3, 31, interior + 4)
     coef = np.zeros(G.shape[2])
     u, w = np.array([0.3, -0.2]), np.array([0.5, 0.8])
-    coef[N_FREE * 3:] = np.ravel(np.stack([u, w], 1))
+    coef[interior:] = np.ravel(np.stack([u, w], 1))
     F = np.array([(22 - 0) / 2, (30 - 10) / 2])  # the mean of each key's two gaps, frames
     ends = [0.0, 0.0, 0.0]
     oracle = BPoly.from_derivatives(np.array(keys, float),
@@ -371,7 +372,10 @@ def test_slip_penalty_grows_like_its_absolute_value():
 
 def test_support_distance_is_how_far_the_pressure_lies_outside_the_feet():
     from animuscle.blend.physical import _support_distance
-    from animuscle.skeleton.contact import HEEL_MARKER_BEHIND_SOLE, TOE_MARKER_BEHIND_HALLUX
+    from animuscle.skeleton.contact import (
+        HEEL_MARKER_BEHIND_SOLE,
+        TOE_MARKER_BEHIND_HALLUX,
+    )
 
     heel = np.array([[[0.0, 0.05], [0.5, 0.05]]] * 4)  # (n, side, xy): right at 0, left at 0.5
     toe = heel + [0.15, 0.0]
@@ -423,6 +427,9 @@ def test_physical_keeps_keys_and_feet_on_the_floor(data_dir):
     assert p["penetration_mm"] <= min(s["penetration_mm"], c["penetration_mm"])
     assert p["foot_skate_mm"] <= min(s["foot_skate_mm"], c["foot_skate_mm"])
     assert p["joint_rmse_deg"] < c["joint_rmse_deg"]
+    # The floor is the real trial's lowest foot point: its own frames never go below it.
+    assert report["reference"]["penetration_mm"] == 0.0
+    assert report["reference"]["joint_rmse_deg"] is None
 
 
 # ------------------------------------------------------------------ command

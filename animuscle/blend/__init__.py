@@ -74,8 +74,11 @@ def compare_inbetween(analysis, keys, methods=tuple(INBETWEEN_METHODS)) -> dict:
     (:func:`animuscle.blend.physical.physical`). Contacts are the trial's own (``analysis.phases.contact``) over the
     rebuilt frames, the floor the real trial's lowest foot point and each contact point's
     floor height its lowest in the real trial. Returns
-    ``{"gaps": [[start_s, end_s], ...], "methods": {name: metrics}, "trajectories":
-    {name: (m, 9) array}, "frames": (m,) indices, "time": (m,) s}``.
+    ``{"gaps": [[start_s, end_s], ...], "methods": {name: metrics}, "reference": metrics,
+    "trajectories": {name: (m, 9) array}, "frames": (m,) indices, "time": (m,) s}``;
+    ``reference`` holds the metrics of the real frames themselves (RMSEs and time None):
+    what the recorded motion scores, the yardstick for the others (marker kinematics of a
+    rigid foot slide a little, see :func:`animuscle.blend.metrics.foot_skate`).
     """
     q_real = analysis.kin.q
     k = check_keys(keys, q_real.shape[0])
@@ -87,7 +90,9 @@ def compare_inbetween(analysis, keys, methods=tuple(INBETWEEN_METHODS)) -> dict:
     contact = analysis.phases.contact[frames]
     t = analysis.kin.time
     out = {"gaps": [[float(t[a]), float(t[b])] for a, b in itertools.pairwise(k) if b - a > 1],
-           "methods": {}, "trajectories": {}, "frames": frames, "time": t[frames]}
+           "methods": {}, "trajectories": {}, "frames": frames, "time": t[frames],
+           "reference": trajectory_metrics(analysis.model, q_real[frames], rate, contact, floor,
+                                           heights=heights)}
     for name in methods:
         start = time.perf_counter()
         if name == "physical":

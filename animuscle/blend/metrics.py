@@ -15,7 +15,11 @@ q is (n, 9) at ``rate`` Hz; ``contact`` (n, 2) bool says which foot is on the gr
   the mean over stances, mm per stance. Every point of the foot at floor height moves
   horizontally alike (to first order in Δθ), so no sole geometry is needed, and a foot
   that rolls over its heel, a rounded forefoot or its toes without sliding scores zero:
-  its instantaneous centre of rotation is on the floor.
+  its instantaneous centre of rotation is on the floor. The recorded walks themselves
+  score about 13 mm per stance (the mean over the 24 Schreiber–Moissenet trials): 6 mm
+  just after heel strike, where the markers' 6 Hz low-pass smears the heel's stop, and
+  8 mm at push-off, where the rigid foot (no toes) turns about its metatarsal heads,
+  above the floor, while the real toes stay flat.
 - ``penetration_mm``: the deepest heel or toe point below the floor, mm (0 when none is);
   the floor is the lowest heel or toe height of the real trial (:func:`estimate_floor`).
 - ``rms_jerk``: RMS of the third time derivative of the six joint angles (third finite
@@ -40,7 +44,12 @@ from __future__ import annotations
 import numpy as np
 
 from ..skeleton import inverse_dynamics, segment_kinematics
-from ..skeleton.contact import FOOT_SEGMENTS, ContactPhases, foot_points, predict_ground_reactions
+from ..skeleton.contact import (
+    FOOT_SEGMENTS,
+    ContactPhases,
+    foot_points,
+    predict_ground_reactions,
+)
 from ..skeleton.dynamics import Wrench
 from .errors import BlendError
 

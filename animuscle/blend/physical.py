@@ -4,7 +4,8 @@ The coordinates are the warm start w (the C2 spline through the keys,
 :func:`animuscle.blend.inbetween.spline`) plus a correction delta(t), in each gap between
 keys a < b a clamped B-spline of degree 5 (a quintic polynomial piece per knot span):
 
-- N_FREE interior functions per gap and coordinate, those of a clamped uniform B-spline
+- n_interior interior functions per gap and coordinate (N_FREE, or one per
+  FRAMES_PER_FUNCTION frames of a longer gap), those of a clamped uniform B-spline
   whose first three and last three coefficients are zero (they vanish with their first
   two derivatives at both keys);
 - at every key shared by two gaps, two functions that change the key's velocity and its
@@ -41,7 +42,8 @@ Velocities and accelerations are analytic (the spline's derivatives plus the bas
 functions' derivatives). The Jacobian is by forward differences. A residual reads one
 frame or one frame pair, and so only the few basis functions non-zero there; basis
 functions that no residual reads together are perturbed at once (a greedy colouring,
-:func:`_jacobian_structure`: N_FREE + 4 groups per coordinate however many gaps there
+:func:`_jacobian_structure`: the most interior functions of a gap, plus 4, groups per
+coordinate however many gaps there
 are), and all the perturbed trajectories and the unperturbed one go through the
 residuals (and the C++ inverse dynamics) in one batched call per Jacobian. The
 trust-region steps are solved by LSMR, held to LSMR_ITERATIONS.
@@ -50,8 +52,8 @@ Contacts come from the keys (:func:`key_contacts`), never from the frames left o
 trial's event detector run on the warm start, and a foot in contact at both keys of a
 gap shorter than STEP_TIME stays in contact throughout (no step fits in it).
 
-The weights, N_FREE, SLIP_SCALE, STEP_TIME and the joint limits are our choices (module
-constants).
+The weights, N_FREE, FRAMES_PER_FUNCTION, SLIP_SCALE, STEP_TIME and the joint limits are
+our choices (module constants).
 """
 
 from __future__ import annotations
@@ -72,7 +74,8 @@ __all__ = ["JOINT_LIMITS", "STEP_TIME", "correct_gaps", "hold_over_short_gaps", 
            "warm_start"]
 
 DEGREE = 5
-N_FREE = 3
+N_FREE = 3  # interior functions per gap, at least
+FRAMES_PER_FUNCTION = 4  # and one per this many frames of a longer gap
 MIN_GAP = 6  # frames: shorter gaps keep the spline (too few frames to correct)
 LSMR_ITERATIONS = 60  # per trust-region step: the steps need not be exact, the gaps are separate
 STEP_TIME = 0.3  # s: no step (lift-off, swing, strike) fits in a shorter gap
@@ -80,15 +83,21 @@ STEP_TIME = 0.3  # s: no step (lift-off, swing, strike) fits in a shorter gap
 # bounds around the normal adult ranges of motion (Soucie et al. 2011, Haemophilia 17:500):
 # the markers' zero for the ankle is the heel-to-toe line, a few degrees off anatomical.
 JOINT_LIMITS = np.radians([[-30.0, 125.0], [-10.0, 150.0], [-60.0, 40.0]])
-W_RATE, W_EFFORT, W_SLIP, W_FLOOR, W_PRIOR = 0.1, 0.02, 3000.0, 3000.0, 3.0
+W_RATE, W_EFFORT, W_SLIP, W_SLIP_SQ, W_FLOOR, W_PRIOR = 0.6, 0.02, 10000.0, 0.0, 10000.0, 3.0
 W_FORCE, W_COP, W_LIMIT = 10.0, 100.0, 100.0
 SLIP_SCALE = 1e-4  # m: slips beyond this are penalised like |slip| (see _l1)
 
 
+def n_interior(frames: int) -> int:
+    """Interior functions of a gap of ``frames`` frame steps: N_FREE, or one per
+    FRAMES_PER_FUNCTION frames when that is more (a transition's window)."""
+    return max(N_FREE, round(frames / FRAMES_PER_FUNCTION))
+
+
 def _gap_basis(m: int) -> np.ndarray:
-    """(3, m, N_FREE): the interior basis functions of a gap of m frames and their first
-    two derivatives per frame (all three vanish at both ends)."""
-    n_coef = N_FREE + 6
+    """(3, m, n_interior(m - 1)): the interior basis functions of a gap of m frames and
+    their first two derivatives per frame (all three vanish at both ends)."""
+    n_coef = n_interior(m - 1) + 6
     knots = clamped_uniform_knots(n_coef, DEGREE, 0.0, float(m - 1))
     span, vals = basis_functions(knots, DEGREE, np.arange(m, dtype=float), 2)
     out = np.zeros((3, m, n_coef))
@@ -158,7 +167,7 @@ def _correction_basis(m: int, gaps, rate: float) -> np.ndarray:
     """(3, m, n_basis): the correction's basis functions over the m frames and their first
     two time derivatives (per s).
 
-    Per gap (a, b), N_FREE interior functions (:func:`_gap_basis`). Per key shared by two
+    Per gap (a, b), n_interior(b - a) interior functions (:func:`_gap_basis`). Per key shared by two
     gaps (not the first or last key), two more that change the key's velocity and
     acceleration, and with them both gaps': on the gap before, the quintic Hermite
     functions of unit slope and unit curvature at its end, on the gap after those at its
@@ -167,10 +176,11 @@ def _correction_basis(m: int, gaps, rate: float) -> np.ndarray:
     frames (so the coefficients are in rad or m, like the interior ones).
     """
     shared = [k for k in range(1, len(gaps)) if gaps[k - 1][1] == gaps[k][0]]
-    G = np.zeros((3, m, N_FREE * len(gaps) + 2 * len(shared)))
+    start = np.cumsum([0] + [n_interior(b - a) for a, b in gaps])
+    G = np.zeros((3, m, start[-1] + 2 * len(shared)))
     for g, (a, b) in enumerate(gaps):
-        G[:, a:b + 1, g * N_FREE:(g + 1) * N_FREE] = _gap_basis(b - a + 1)
-    col = N_FREE * len(gaps)
+        G[:, a:b + 1, start[g]:start[g + 1]] = _gap_basis(b - a + 1)
+    col = start[-1]
     for k in shared:
         (a, key), (_, b) = gaps[k - 1], gaps[k]
         f = 0.5 * (b - a)
@@ -275,10 +285,12 @@ def correct_gaps(model, warm, warm_d, warm_dd, gaps, contact, rate: float, floor
         cone = np.abs(total[..., 0]) - FRICTION * total[..., 1]
         support = _support_distance(contact, heel, toe, grf.cop[..., 0])
         size = q.shape[0]
+        slip = floor_slip(model, q, floor, kin) * pair_contact
         return np.concatenate([
             (np.diff(tau, axis=1) * (rate * W_RATE)).reshape(size, -1),
             (tau * W_EFFORT).reshape(size, -1),
-            (_l1(floor_slip(model, q, floor, kin), SLIP_SCALE) * pair_contact * W_SLIP).reshape(size, -1),
+            (_l1(slip, SLIP_SCALE) * W_SLIP).reshape(size, -1),
+            (slip * W_SLIP_SQ).reshape(size, -1),
             (np.clip(floor - y, 0.0, None) * W_FLOOR).reshape(size, -1),
             np.clip(-total[..., 1], 0.0, None) * in_contact * W_FORCE,
             np.clip(cone, 0.0, None) * in_contact * W_FORCE,
@@ -291,7 +303,7 @@ def correct_gaps(model, warm, warm_d, warm_dd, gaps, contact, rate: float, floor
 
     # The frames each residual row reads, in the order above (pairs f, f + 1; frames f, f).
     pairs, frames = np.arange(m - 1), np.arange(m)
-    blocks = [(pairs, 6), (frames, 6), (pairs, 2), (frames, 4), (frames, 1), (frames, 1),
+    blocks = [(pairs, 6), (frames, 6), (pairs, 2), (pairs, 2), (frames, 4), (frames, 1), (frames, 1),
               (frames, 2), (frames, 1), (frames, 6), (frames, 9)]
     first = np.concatenate([np.repeat(f, k) for f, k in blocks])
     second = first + np.concatenate([np.full(f.size * k, f is pairs, dtype=int) for f, k in blocks])
