@@ -165,7 +165,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--window", type=float, metavar="SECONDS", help="transition window (s)")
     p.add_argument("--method", choices=("physical", "spline", "crossfade", "inertialize", "all"),
                    default="all", help="in-betweening: physical, spline, crossfade; transition: "
-                                       "inertialize, crossfade (default all)")
+                                       "physical, inertialize, crossfade (default all)")
     p.add_argument("-o", "--output", type=Path, required=True, action="append",
                    metavar="OUT.usda|.usdc|.usdz|.usd|.npz",
                    help="output file, the format by extension: USD (skeleton animation of every "
@@ -358,7 +358,8 @@ def cmd_demo(args) -> int:
     out = args.output
     if not out.exists():
         out.mkdir(parents=True)
-    from exporters.usd import export_usd  # the edge: animuscle's modules never import it
+    # The edge: animuscle's modules never import exporters.
+    from exporters.usd import export_usd
 
     clip = demo_clip_path()
     steps = ["analyze", "validate", "export"]
@@ -471,10 +472,19 @@ def cmd_blend(args) -> int:
     SkelRoot per method, named by it) or NPZ (:func:`animuscle.blend.report.write_npz`)."""
     from .analysis import analyze_trial
     from .blend import BlendError, compare_inbetween
-    from .blend.report import parse_keys, transition_report, write_npz
+    from .blend.report import (
+        TRANSITION_REPORT_METHODS,
+        parse_keys,
+        transition_report,
+        write_npz,
+    )
     from .trial import load_trial
 
     npz, usd = _blend_outputs(args)
+
+    def bar(methods):
+        return _progress(methods, args, desc="blend", unit="method")
+
     analyses = [analyze_trial(load_trial(path, mass=args.mass), table=args.table,
                               cutoff=args.cutoff, rule=args.rule)
                 for path in _progress(args.trials, args, desc="analyse", unit="trial")]
@@ -486,12 +496,16 @@ def cmd_blend(args) -> int:
             raise BlendError("inertialize is a transition method: give two trials and --from/--to/--window")
         a = analyses[0]
         rate = 1.0 / float(np.median(np.diff(a.kin.time)))
-        report = compare_inbetween(a, parse_keys(args.keys, a.kin.q.shape[0], rate), methods)
+        keys = parse_keys(args.keys, a.kin.q.shape[0], rate)
+        report = compare_inbetween(a, keys, methods, progress=bar)
     elif len(analyses) == 2:
         if None in (args.t_from, args.t_to, args.window) or args.keys is not None:
             raise BlendError("a transition needs --from TA --to TB --window SECONDS (and no --keys)")
-        methods = ("crossfade", "inertialize") if args.method == "all" else (args.method,)
-        report = transition_report(*analyses, args.t_from, args.t_to, args.window, methods)
+        methods = TRANSITION_REPORT_METHODS if args.method == "all" else (args.method,)
+        if args.method == "spline":
+            raise BlendError("spline is an in-betweening method: give one trial and --keys")
+        report = transition_report(*analyses, args.t_from, args.t_to, args.window, methods,
+                                   progress=bar)
     else:
         raise BlendError(f"blend takes one trial (in-betweening) or two (a transition), got {len(analyses)}")
     for path in npz:
@@ -500,10 +514,16 @@ def cmd_blend(args) -> int:
     outputs = [str(p) for p in args.output]
     summary = {"gaps": report["gaps"], "methods": report["methods"], "output": outputs[0],
                "outputs": outputs}
+    for extra in ("reference", "b_shift_m"):
+        if extra in report:
+            summary[extra] = report[extra]
     if args.json:
         print(json.dumps(summary))
     elif not args.quiet:
-        for name, m in report["methods"].items():
+        rows = dict(report["methods"])
+        if "reference" in report:
+            rows["(recorded)"] = report["reference"]
+        for name, m in rows.items():
             print(f"{name:12s} " + "  ".join(f"{k} {v:.3g}" for k, v in m.items() if v is not None))
         for path in npz:
             print(f"wrote {path}")

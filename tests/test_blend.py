@@ -336,6 +336,22 @@ def test_key_functions_are_the_piecewise_quintic_with_those_key_derivatives():
         np.testing.assert_allclose(G[d] @ coef, oracle(frames, d) * RATE**d, atol=1e-10 * RATE**d)
 
 
+def test_free_end_is_the_quintic_from_rest_to_rest():
+    """The transition's placement function against BPoly.from_derivatives: 0 to 1 over
+    the span with zero rate and acceleration at both ends."""
+    from scipy.interpolate import BPoly
+
+    from animuscle.blend.physical import _smoothstep
+
+    m = 37
+    T = (m - 1) / RATE
+    oracle = BPoly.from_derivatives([0.0, T], [[0.0, 0.0, 0.0], [1.0, 0.0, 0.0]])
+    t = np.arange(m) / RATE
+    S = _smoothstep(m, RATE)
+    for d in range(3):
+        np.testing.assert_allclose(S[d], oracle(t, d), atol=1e-9 * RATE**d)
+
+
 def test_jacobian_groups_share_no_residual_and_miss_no_dependency():
     """Brute force over rows and basis functions: the sparsity holds every (row, column)
     whose frames the basis function touches, and no residual row reads two columns of
@@ -450,6 +466,7 @@ def test_blend_command_inbetween_json(data_dir, tmp_path, capsys):
                  "--method", "spline", "-o", str(out), "--json"]) == 0
     report = json.loads(capsys.readouterr().out)
     assert set(report["methods"]) == {"spline"}
+    assert report["reference"]["penetration_mm"] == 0.0  # the recorded frames' own metrics
     assert set(report["methods"]["spline"]) == {
         "joint_rmse_deg", "root_rmse_mm", "foot_skate_mm", "penetration_mm", "rms_jerk",
         "rms_torque_rate", "residual_force_bw", "ms_per_frame"}
@@ -471,13 +488,17 @@ def test_blend_command_transition_and_bad_input(data_dir, tmp_path, capsys):
     assert main(["blend", a, b, "--from", "0.8", "--to", "0.3", "--window", "0.3",
                  "-o", out, "--json"]) == 0
     report = json.loads(capsys.readouterr().out)
-    assert set(report["methods"]) == {"crossfade", "inertialize"}
+    assert set(report["methods"]) == {"crossfade", "inertialize", "physical"}
     assert report["methods"]["inertialize"]["joint_rmse_deg"] is None
+    assert "reference" not in report  # a transition has no recorded frames to compare with
+    assert report["b_shift_m"]["inertialize"] == 0.0 and abs(report["b_shift_m"]["physical"]) < 0.2
     for argv, needle in (
         ([a, b, "--from", "0.8", "--to", "0.3", "--window", "30"], "longer than clip"),
         ([a, b, "--from", "80", "--to", "0.3", "--window", "0.3"], "outside clip A"),
         ([a, "--keys", "0.1"], "at least two"),
         ([a, "--keys", "0.1,90"], "outside the trial"),
+        ([a, b, "--from", "0.8", "--to", "0.3", "--window", "0.3", "--method", "spline"],
+         "in-betweening method"),
     ):
         assert main(["blend", *argv, "-o", str(tmp_path / "x.npz")]) == 2
         err = capsys.readouterr().err

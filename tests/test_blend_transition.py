@@ -154,7 +154,11 @@ def test_physical_transition_keeps_both_ends(c4_c5):
     # It is not the warm start: the correction moved it.
     assert np.abs(out - report["trajectories"]["inertialize"]).max() > 1e-3
     np.testing.assert_allclose(out[0], a.kin.q[i_a], atol=1e-12)
-    np.testing.assert_allclose(out[-1], qb[i_b + m - 1], atol=1e-12)
+    # B's placement along the walk is free (a shift d of its pelvis x); the rest is B's.
+    np.testing.assert_allclose(out[-1, 1:], qb[i_b + m - 1, 1:], atol=1e-12)
+    d = out[-1, 0] - qb[i_b + m - 1, 0]
+    assert abs(d) < 0.2  # m: a foot's placement, not a jump
+    qb[:, 0] += d
     for mismatch in _end_mismatch(out, a.kin.q, qb, i_a, i_b):
         np.testing.assert_allclose(mismatch[1], 0.0, atol=5e-3)  # m/s, rad/s
         # m/s², rad/s²: the six-frame fit spans knots of the correction (one per about

@@ -66,7 +66,7 @@ __all__ = [
 ]
 
 
-def compare_inbetween(analysis, keys, methods=tuple(INBETWEEN_METHODS)) -> dict:
+def compare_inbetween(analysis, keys, methods=tuple(INBETWEEN_METHODS), progress=None) -> dict:
     """Every method's in-betweening of an analysed trial and its metrics.
 
     analysis : :class:`animuscle.analysis.TrialAnalysis`; keys : frame indices into
@@ -79,6 +79,7 @@ def compare_inbetween(analysis, keys, methods=tuple(INBETWEEN_METHODS)) -> dict:
     ``reference`` holds the metrics of the real frames themselves (RMSEs and time None):
     what the recorded motion scores, the yardstick for the others (marker kinematics of a
     rigid foot slide a little, see :func:`animuscle.blend.metrics.foot_skate`).
+    progress : a wrapper of the loop over the methods (e.g. ``tqdm``), or None.
     """
     q_real = analysis.kin.q
     k = check_keys(keys, q_real.shape[0])
@@ -93,7 +94,7 @@ def compare_inbetween(analysis, keys, methods=tuple(INBETWEEN_METHODS)) -> dict:
            "methods": {}, "trajectories": {}, "frames": frames, "time": t[frames],
            "reference": trajectory_metrics(analysis.model, q_real[frames], rate, contact, floor,
                                            heights=heights)}
-    for name in methods:
+    for name in methods if progress is None else progress(methods):
         start = time.perf_counter()
         if name == "physical":
             q = physical(analysis.model, q_real, k, rate, floor)

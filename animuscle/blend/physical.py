@@ -20,31 +20,35 @@ residuals, each made dimensionless (m g the body weight):
 
 - torque rate and effort: the six joint moments tau from inverse dynamics with the
   top-down predicted ground reactions (:func:`animuscle.skeleton.contact.predict_ground_reactions`,
-  smooth sharing, on the contacts below), W_RATE · Δtau · rate / (m g) per frame pair and
-  W_EFFORT · tau / (m g) per frame;
-- no sliding: W_SLIP · l1(floor slip, :func:`animuscle.blend.metrics.floor_slip`, m)
-  per frame pair at which a foot is in contact, where l1(r)² is the pseudo-Huber function
-  of scale SLIP_SCALE (:func:`_l1`): beyond SLIP_SCALE the penalty grows like |slip|, as
-  the skate metric sums it, so the solver prefers a few slips (where the keys force one)
-  to many small ones;
-- no penetration: W_FLOOR · max(0, floor - y) (m) of every heel and toe point;
+  smooth sharing, on the contacts below), rate · Δtau · rate / (m g) per frame pair and
+  effort · tau / (m g) per frame, and the total ground reaction's rate, rate · ΔF · rate /
+  (m g) (the whole body's, which the joint moments need not show);
+- no sliding: slip · l1(floor slip, :func:`animuscle.blend.metrics.floor_slip`, m) and
+  slip_sq · (floor slip) per frame pair at which a foot is in contact, where l1(r)² is
+  the pseudo-Huber function of scale SLIP_SCALE (:func:`_l1`): beyond SLIP_SCALE it grows
+  like |slip|, as the skate metric sums it, so that the solver prefers a few slips (where
+  the keys force one) to many small ones; the plain square (slip_sq) holds large slides
+  (a transition's warm start), which the first weighs too lightly;
+- no penetration: floor · max(0, floor height - y) (m) of every heel and toe point;
 - plausible ground reaction, from the whole-body balance F = (F_x, F_y) (the total force
   the motion needs) and its centre of pressure c: with a foot in contact,
-  W_FORCE · max(0, -F_y) / (m g) (the floor only pushes), W_FORCE · max(0, |F_x| - μ F_y)
-  / (m g) (friction cone, μ = :data:`animuscle.blend.metrics.FRICTION`), and W_COP · the
+  force · max(0, -F_y) / (m g) (the floor only pushes), force · max(0, |F_x| - μ F_y)
+  / (m g) (friction cone, μ = :data:`animuscle.blend.metrics.FRICTION`), and cop · the
   distance (m) of c outside the support (the span of the feet in contact, from the
   heel's contact area to the hallux); with neither foot in contact (flight),
-  W_FORCE · F / (m g): nothing outside pushes;
-- joint limits: W_LIMIT · the angle (rad) outside :data:`JOINT_LIMITS`;
-- a pull towards the warm start, W_PRIOR · delta (m or rad).
+  force · F / (m g): nothing outside pushes;
+- joint limits: limit · the angle (rad) outside :data:`JOINT_LIMITS`;
+- a pull towards the warm start, prior · delta (m or rad).
+
+The weights are a :class:`Weights`: :data:`INBETWEEN_WEIGHTS` by default,
+:data:`TRANSITION_WEIGHTS` for a transition's window.
 
 Velocities and accelerations are analytic (the spline's derivatives plus the basis
 functions' derivatives). The Jacobian is by forward differences. A residual reads one
 frame or one frame pair, and so only the few basis functions non-zero there; basis
 functions that no residual reads together are perturbed at once (a greedy colouring,
 :func:`_jacobian_structure`: the most interior functions of a gap, plus 4, groups per
-coordinate however many gaps there
-are), and all the perturbed trajectories and the unperturbed one go through the
+coordinate however many gaps there are), and all the perturbed trajectories and the unperturbed one go through the
 residuals (and the C++ inverse dynamics) in one batched call per Jacobian. The
 trust-region steps are solved by LSMR, held to LSMR_ITERATIONS.
 
@@ -59,6 +63,7 @@ our choices (module constants).
 from __future__ import annotations
 
 import itertools
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -70,7 +75,8 @@ from .errors import BlendError
 from .inbetween import check_keys, spline
 from .metrics import FRICTION, _phases, floor_slip
 
-__all__ = ["JOINT_LIMITS", "STEP_TIME", "correct_gaps", "hold_over_short_gaps", "key_contacts", "physical",
+__all__ = ["INBETWEEN_WEIGHTS", "JOINT_LIMITS", "STEP_TIME", "TRANSITION_WEIGHTS", "Weights",
+           "correct_gaps", "hold_over_short_gaps", "key_contacts", "n_interior", "physical",
            "warm_start"]
 
 DEGREE = 5
@@ -83,9 +89,31 @@ STEP_TIME = 0.3  # s: no step (lift-off, swing, strike) fits in a shorter gap
 # bounds around the normal adult ranges of motion (Soucie et al. 2011, Haemophilia 17:500):
 # the markers' zero for the ankle is the heel-to-toe line, a few degrees off anatomical.
 JOINT_LIMITS = np.radians([[-30.0, 125.0], [-10.0, 150.0], [-60.0, 40.0]])
-W_RATE, W_EFFORT, W_SLIP, W_SLIP_SQ, W_FLOOR, W_PRIOR = 0.6, 0.02, 10000.0, 0.0, 10000.0, 3.0
-W_FORCE, W_COP, W_LIMIT = 10.0, 100.0, 100.0
 SLIP_SCALE = 1e-4  # m: slips beyond this are penalised like |slip| (see _l1)
+
+
+@dataclass(frozen=True)
+class Weights:
+    """The penalty weights of the module docstring (each residual is dimensionless)."""
+
+    rate: float = 0.6
+    effort: float = 0.02
+    slip: float = 10000.0
+    slip_sq: float = 0.0
+    floor: float = 10000.0
+    force: float = 10.0
+    cop: float = 100.0
+    limit: float = 100.0
+    prior: float = 3.0
+
+
+# In-betweening: the keys are real poses, their slips small; a squared slip term there
+# trades joint RMSE and torque rate for little skate (24 S-M trials, keys every 10).
+INBETWEEN_WEIGHTS = Weights()
+# A transition's warm start slides its stance foot by centimetres and dips its swing foot
+# into the floor: the squared slip, a firmer floor and ground reaction hold them (84
+# C4<->C5 transitions of 12 subjects).
+TRANSITION_WEIGHTS = Weights(slip_sq=30000.0, floor=30000.0, force=100.0)
 
 
 def n_interior(frames: int) -> int:
@@ -194,6 +222,17 @@ def _correction_basis(m: int, gaps, rate: float) -> np.ndarray:
     return G
 
 
+def _smoothstep(m: int, rate: float) -> np.ndarray:
+    """(3, m): S(s) = 10 s³ - 15 s⁴ + 6 s⁵ over m frames (s = frame / (m - 1)) and its
+    first two time derivatives (per s): 0 to 1 with zero rate and acceleration at both
+    ends."""
+    T = (m - 1) / rate
+    s = np.arange(m) / (m - 1)
+    return np.stack([s**3 * (10 - 15 * s + 6 * s**2),
+                     30 * s**2 * (1 - s) ** 2 / T,
+                     60 * s * (1 - s) * (1 - 2 * s) / T**2])
+
+
 def _jacobian_structure(G, first, second) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The Jacobian's non-zeros (rows, cols) and each column's perturbation group.
 
@@ -239,12 +278,18 @@ def _support_distance(contact, heel, toe, cop_x) -> np.ndarray:
 
 
 def correct_gaps(model, warm, warm_d, warm_dd, gaps, contact, rate: float, floor: float,
-                 max_nfev: int = 15, jacobian: str = "batched") -> np.ndarray:
+                 max_nfev: int = 15, jacobian: str = "batched", free_end_x: bool = False,
+                 weights: Weights = INBETWEEN_WEIGHTS) -> np.ndarray:
     """The warm start corrected over ``gaps`` (see the module docstring); returns (m, 9).
 
     warm, warm_d, warm_dd : (m, 9) the warm start and its first two time derivatives
     (per s); gaps : (a, b) frame pairs into warm (those with b - a < MIN_GAP stay as they
     are); contact : (m, 2) bool;
+    free_end_x : the last frame's pelvis x is free too (a transition may place B where
+    its stance foot fits): one more function, the smoothstep 10 s³ - 15 s⁴ + 6 s⁵ over
+    the whole span in pelvis x alone, with zero rate and acceleration at both ends, so
+    that the end keeps the warm start's velocity and acceleration and moves by its free
+    coefficient (m); weights : the penalties' :class:`Weights`;
     jacobian : "batched" (one call over all perturbed trajectories per Jacobian) or
     "scipy" (scipy's own sparse finite differences, one call per perturbation: the
     benchmark's peer: the same problem and steps, scipy's own column order).
@@ -260,14 +305,19 @@ def correct_gaps(model, warm, warm_d, warm_dd, gaps, contact, rate: float, floor
     if not gaps:
         return warm.copy()
     G = _correction_basis(m, gaps, rate)
+    mask = np.ones((G.shape[2], 9))  # which coordinates each basis function may move
+    if free_end_x:
+        G = np.concatenate([G, _smoothstep(m, rate)[..., None]], axis=2)
+        mask = np.vstack([mask, np.eye(9)[:1]])
     phases = _phases(contact)
     pair_contact = contact[:-1] & contact[1:]
     in_contact = contact.any(1)
     lo, hi = np.tile(JOINT_LIMITS[:, 0], 2), np.tile(JOINT_LIMITS[:, 1], 2)
+    w = weights
 
     def residuals(x):
         """(B, n_res) residuals of B parameter vectors x (B, n_x) in one batched pass."""
-        c = x.reshape(x.shape[0], -1, 9)
+        c = x.reshape(x.shape[0], -1, 9) * mask
         delta = G[0] @ c  # (B, m, 9)
         q, qd, qdd = warm + delta, warm_d + G[1] @ c, warm_dd + G[2] @ c
         def flat(a):  # (B, m, ...) -> (B m, ...): every frame of the batch in one call
@@ -287,24 +337,25 @@ def correct_gaps(model, warm, warm_d, warm_dd, gaps, contact, rate: float, floor
         size = q.shape[0]
         slip = floor_slip(model, q, floor, kin) * pair_contact
         return np.concatenate([
-            (np.diff(tau, axis=1) * (rate * W_RATE)).reshape(size, -1),
-            (tau * W_EFFORT).reshape(size, -1),
-            (_l1(slip, SLIP_SCALE) * W_SLIP).reshape(size, -1),
-            (slip * W_SLIP_SQ).reshape(size, -1),
-            (np.clip(floor - y, 0.0, None) * W_FLOOR).reshape(size, -1),
-            np.clip(-total[..., 1], 0.0, None) * in_contact * W_FORCE,
-            np.clip(cone, 0.0, None) * in_contact * W_FORCE,
-            (total * ~in_contact[:, None] * W_FORCE).reshape(size, -1),
-            support * W_COP,
+            (np.diff(tau, axis=1) * (rate * w.rate)).reshape(size, -1),
+            (np.diff(total, axis=1) * (rate * w.rate)).reshape(size, -1),
+            (tau * w.effort).reshape(size, -1),
+            (_l1(slip, SLIP_SCALE) * w.slip).reshape(size, -1),
+            (slip * w.slip_sq).reshape(size, -1),
+            (np.clip(floor - y, 0.0, None) * w.floor).reshape(size, -1),
+            np.clip(-total[..., 1], 0.0, None) * in_contact * w.force,
+            np.clip(cone, 0.0, None) * in_contact * w.force,
+            (total * ~in_contact[:, None] * w.force).reshape(size, -1),
+            support * w.cop,
             ((np.clip(lo - q[..., 3:], 0.0, None) + np.clip(q[..., 3:] - hi, 0.0, None))
-             * W_LIMIT).reshape(size, -1),
-            (delta * W_PRIOR).reshape(size, -1),
+             * w.limit).reshape(size, -1),
+            (delta * w.prior).reshape(size, -1),
         ], axis=1)
 
     # The frames each residual row reads, in the order above (pairs f, f + 1; frames f, f).
     pairs, frames = np.arange(m - 1), np.arange(m)
-    blocks = [(pairs, 6), (frames, 6), (pairs, 2), (pairs, 2), (frames, 4), (frames, 1), (frames, 1),
-              (frames, 2), (frames, 1), (frames, 6), (frames, 9)]
+    blocks = [(pairs, 6), (pairs, 2), (frames, 6), (pairs, 2), (pairs, 2), (frames, 4),
+              (frames, 1), (frames, 1), (frames, 2), (frames, 1), (frames, 6), (frames, 9)]
     first = np.concatenate([np.repeat(f, k) for f, k in blocks])
     second = first + np.concatenate([np.full(f.size * k, f is pairs, dtype=int) for f, k in blocks])
     rows, cols, group = _jacobian_structure(G, first, second)
@@ -330,7 +381,7 @@ def correct_gaps(model, warm, warm_d, warm_dd, gaps, contact, rate: float, floor
         raise BlendError(f"jacobian must be 'batched' or 'scipy', got {jacobian!r}")
     sol = least_squares(lambda x: residuals(x[None])[0], np.zeros(n_x), method="trf",
                         x_scale=0.01, max_nfev=max_nfev, tr_options={"maxiter": LSMR_ITERATIONS}, **options)
-    return warm + G[0] @ sol.x.reshape(-1, 9)
+    return warm + G[0] @ (sol.x.reshape(-1, 9) * mask)
 
 
 def warm_start(q, keys, rate: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

@@ -16,17 +16,24 @@ B's alignment are those of :mod:`animuscle.blend.transition`):
    throughout (:func:`animuscle.blend.physical.hold_over_short_gaps`: no step fits in
    it). The contacts come from the clips and the warm start, never from the corrected
    answer;
-3. :func:`animuscle.blend.physical.correct_gaps` over the one gap (0, m - 1): a degree-5
-   B-spline correction that vanishes with its first two derivatives at both ends (so the
-   output keeps A's pose, velocity and acceleration at t_from and B's at the window's
-   end), minimising joint-torque rate and effort with penalties on foot slip,
-   penetration, implausible ground reactions and joint limits.
+3. :func:`animuscle.blend.physical.correct_gaps` over the one gap (0, m - 1) with
+   :data:`animuscle.blend.physical.TRANSITION_WEIGHTS`: a degree-5 B-spline correction
+   that vanishes with its first two derivatives at both ends, so that the output keeps
+   A's pose, velocity and acceleration at t_from and B's velocity and acceleration at the
+   window's end, minimising joint-torque rate and effort with penalties on foot slip,
+   penetration, implausible ground reactions and joint limits;
+4. B's placement is free along the walk (``free_end_x``): the window ends at B's pose
+   moved by a distance d along x that the solver picks with the rest (a smoothstep in
+   pelvis x), and B continues from there, d further than the root alignment puts it.
+   Aligning the pelvis at the switch puts B's stance foot somewhere else than A's; with
+   one foot on the ground through the window, the window's end would then drag it there.
+   :func:`physical_transition` returns the window; d is its last pelvis x minus B's.
 
 Coordinates are (pelvis x, y in m, pelvis pitch and hip, knee, ankle right and left in
 rad; angles positive counter-clockwise seen from the subject's right, flexion and
 dorsiflexion positive), derivatives per s and s². Every choice above (this warm start,
-the contacts from the warm start in its context, one correction over the whole window)
-is ours, not a published method's.
+the contacts from the warm start in its context, one correction over the whole window,
+B's free placement) is ours, not a published method's.
 """
 
 from __future__ import annotations
@@ -35,7 +42,7 @@ import numpy as np
 
 from ..skeleton import segment_kinematics
 from ..skeleton.contact import detect_contacts
-from .physical import correct_gaps, hold_over_short_gaps
+from .physical import TRANSITION_WEIGHTS, correct_gaps, hold_over_short_gaps
 from .transition import align, inertialize_with_derivatives, transition_frames
 
 __all__ = ["physical_transition", "transition_contacts"]
@@ -75,4 +82,5 @@ def physical_transition(model, qa, qb, rate: float, t_from: float, t_to: float, 
     warm, warm_d, warm_dd = inertialize_with_derivatives(qa, qb, rate, t_from, t_to, window)
     contact = transition_contacts(model, qa, qb, warm, rate, t_from, t_to)
     m = warm.shape[0]
-    return correct_gaps(model, warm, warm_d, warm_dd, [(0, m - 1)], contact, rate, floor)
+    return correct_gaps(model, warm, warm_d, warm_dd, [(0, m - 1)], contact, rate, floor,
+                        free_end_x=True, weights=TRANSITION_WEIGHTS)

@@ -10,7 +10,7 @@ from .errors import BlendError, KeyFrameError
 from .inbetween import INBETWEEN_METHODS, check_keys, keys_every
 from .metrics import contact_heights, estimate_floor, trajectory_metrics
 from .physical_transition import physical_transition
-from .transition import TRANSITION_METHODS, transition, transition_frames
+from .transition import TRANSITION_METHODS, align, transition, transition_frames
 
 __all__ = ["TRANSITION_REPORT_METHODS", "parse_keys", "transition_report", "write_npz"]
 
@@ -41,7 +41,7 @@ def parse_keys(spec: str, n_frames: int, rate: float) -> np.ndarray:
 
 
 def transition_report(a, b, t_from: float, t_to: float, window: float,
-                      methods=TRANSITION_REPORT_METHODS) -> dict:
+                      methods=TRANSITION_REPORT_METHODS, progress=None) -> dict:
     """Every transition method from analysed trial a at t_from into b at t_to (s).
 
     methods : names from :data:`TRANSITION_REPORT_METHODS`. The metrics of every method
@@ -50,7 +50,11 @@ def transition_report(a, b, t_from: float, t_to: float, window: float,
     that floor and finds its own contacts from the clips and its warm start
     (:func:`animuscle.blend.physical_transition.transition_contacts`), not from these.
     Returns ``{"gaps": [[start_s, end_s]], "methods": {name: metrics}, "trajectories":
-    {name: (m, 9) array}, "time": (m,) s}`` (times on A's clock).
+    {name: (m, 9) array}, "time": (m,) s, "b_shift_m": {name: m}}`` (times on A's clock;
+    ``b_shift_m`` how much further along x than the root alignment the method leaves B, to
+    continue it from: 0 but for ``physical``, which places B where its stance foot fits,
+    see :mod:`animuscle.blend.physical_transition`). progress : a wrapper
+    of the loop over the methods (e.g. ``tqdm``), or None.
     """
     rate = _rate(a)
     if abs(_rate(b) - rate) > 1e-6 * rate:
@@ -67,8 +71,9 @@ def transition_report(a, b, t_from: float, t_to: float, window: float,
     heights = contact_heights(b.model, b.kin.q)
     contact = b.phases.contact[i_b:i_b + m]
     out = {"gaps": [[float(t_from), float(t_from + (m - 1) / rate)]], "methods": {},
-           "trajectories": {}, "time": float(t_from) + np.arange(m) / rate}
-    for name in methods:
+           "trajectories": {}, "time": float(t_from) + np.arange(m) / rate, "b_shift_m": {}}
+    b_end = align(a.kin.q, b.kin.q, round(t_from * rate), i_b)[i_b + m - 1]
+    for name in methods if progress is None else progress(methods):
         start = time.perf_counter()
         if name == "physical":
             q = physical_transition(b.model, a.kin.q, b.kin.q, rate, t_from, t_to, window, floor)
@@ -78,6 +83,7 @@ def transition_report(a, b, t_from: float, t_to: float, window: float,
         out["trajectories"][name] = q
         out["methods"][name] = trajectory_metrics(b.model, q, rate, contact, floor,
                                                   seconds=seconds, heights=heights)
+        out["b_shift_m"][name] = float(q[-1, 0] - b_end[0])
     return out
 
 
