@@ -402,6 +402,37 @@ def test_support_distance_is_how_far_the_pressure_lies_outside_the_feet():
     np.testing.assert_allclose(d, [0.03, 0.01, 0.0, 0.0], atol=1e-12)
 
 
+def test_in_flight_the_correction_takes_the_body_towards_free_fall(model):
+    """With neither foot in contact nothing outside pushes: a ballistic warm start (the
+    pelvis on a parabola under gravity, the joints still) is already optimal and stays
+    as it is; one that floats (the pelvis on a straight line) needs m g from outside,
+    and the correction takes that force down."""
+    from animuscle.blend.physical import correct_gaps
+    from animuscle.skeleton import inverse_dynamics
+
+    n, g = 41, model.gravity
+    t = np.arange(n) / RATE
+    contact = np.zeros((n, 2), dtype=bool)
+    ballistic, d, dd = _standing(n), np.zeros((n, 9)), np.zeros((n, 9))  # joints at 0
+    ballistic[:, 0], d[:, 0] = 1.2 * t, 1.2
+    ballistic[:, 1] = 3.0 + 0.5 * t - 0.5 * g * t**2  # m: well above the floor
+    d[:, 1], dd[:, 1] = 0.5 - g * t, -g
+    out = correct_gaps(model, ballistic, d, dd, [(0, n - 1)], contact, RATE, floor=0.0)
+    np.testing.assert_allclose(out, ballistic, atol=1e-6)
+
+    floating = ballistic.copy()
+    floating[:, 1], d[:, 1], dd[:, 1] = 3.0 + 0.5 * t, 0.5, 0.0
+    out = correct_gaps(model, floating, d, dd, [(0, n - 1)], contact, RATE, floor=0.0)
+
+    def external_force(q):  # the whole body's, by central differences (as the metrics)
+        qd = np.gradient(q, 1 / RATE, axis=0)
+        return inverse_dynamics(model, q, qd, np.gradient(qd, 1 / RATE, axis=0))[5:-5, :2]
+
+    weight = model.body_mass * g
+    np.testing.assert_allclose(external_force(floating)[:, 1], weight, rtol=1e-6)
+    assert np.abs(external_force(out)).mean() < 0.5 * weight
+
+
 def test_a_foot_down_at_both_keys_of_a_short_gap_stays_down():
     """No step fits in a gap shorter than STEP_TIME: a foot in contact at both of its keys
     stays so; over a longer gap the detected lift-off stands."""

@@ -35,8 +35,8 @@ residuals, each made dimensionless (m g the body weight):
   force · max(0, -F_y) / (m g) (the floor only pushes), force · max(0, |F_x| - μ F_y)
   / (m g) (friction cone, μ = :data:`animuscle.blend.metrics.FRICTION`), and cop · the
   distance (m) of c outside the support (the span of the feet in contact, from the
-  heel's contact area to the hallux); with neither foot in contact (flight),
-  force · F / (m g): nothing outside pushes;
+  heel's contact area to the hallux); and force · (the part of F the predicted ground
+  reactions do not supply) / (m g), which is all of F in flight: nothing outside pushes;
 - joint limits: limit · the angle (rad) outside :data:`JOINT_LIMITS`;
 - a pull towards the warm start, prior · delta (m or rad).
 
@@ -327,8 +327,11 @@ def correct_gaps(model, warm, warm_d, warm_dd, gaps, contact, rate: float, floor
         grf = predict_ground_reactions(model, q, qd, qdd, phases, "smooth", floor=floor, kin=kin)
         loads = {name: Wrench(flat(grf.force[:, :, s]), flat(grf.foot_cop[:, :, s]))
                  for s, name in enumerate(("foot_r", "foot_l"))}
-        tau = inverse_dynamics(model, flat(q), flat(qd), flat(qdd), loads)[:, 3:]
-        tau = tau.reshape(q.shape[:2] + (6,)) / weight
+        generalised = inverse_dynamics(model, flat(q), flat(qd), flat(qdd), loads) / weight
+        tau = generalised[:, 3:].reshape(q.shape[:2] + (6,))
+        # The pelvis force left over: what the predicted ground reactions do not supply
+        # (nothing while a foot is down, the whole of F in flight).
+        unsupplied = generalised[:, :2].reshape(q.shape[:2] + (2,))
         total = grf.force.sum(2) / weight  # (B, m, 2)
         heel, toe = (p.reshape(q.shape[:2] + (2, 2)) for p in foot_points(model, kin))
         y = np.stack([heel[..., 1], toe[..., 1]], -1)  # (B, m, side, point)
@@ -345,7 +348,7 @@ def correct_gaps(model, warm, warm_d, warm_dd, gaps, contact, rate: float, floor
             (np.clip(floor - y, 0.0, None) * w.floor).reshape(size, -1),
             np.clip(-total[..., 1], 0.0, None) * in_contact * w.force,
             np.clip(cone, 0.0, None) * in_contact * w.force,
-            (total * ~in_contact[:, None] * w.force).reshape(size, -1),
+            (unsupplied * w.force).reshape(size, -1),
             support * w.cop,
             ((np.clip(lo - q[..., 3:], 0.0, None) + np.clip(q[..., 3:] - hi, 0.0, None))
              * w.limit).reshape(size, -1),
