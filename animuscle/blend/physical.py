@@ -373,7 +373,8 @@ def correct_gaps(model, warm, warm_d, warm_dd, gaps, contact, rate: float, floor
         trial[group + 1, np.arange(n_x)] += step
         r = residuals(trial)
         vals = (r[group[cols] + 1, rows] - r[0, rows]) / step
-        return csr_matrix((vals, (rows, cols)), shape=(first.size, n_x))
+        keep = vals != 0.0  # most rows are inactive (clipped penalties, swing feet): cheaper LSMR
+        return csr_matrix((vals[keep], (rows[keep], cols[keep])), shape=(first.size, n_x))
 
     if jacobian == "batched":
         options = {"jac": batched_jacobian}

@@ -172,7 +172,9 @@ def _check_state(name, a, n=None) -> np.ndarray:
 
 def _moving_points(rot, omega, alpha, local):
     """World offset, velocity and acceleration of body-fixed offsets local (..., 2)."""
-    r = np.einsum("...ij,...j->...i", rot, local)
+    local = np.asarray(local)
+    lx, ly = local[..., 0, None], local[..., 1, None]  # (..., 1): against rot's last axis
+    r = rot[..., 0] * lx + rot[..., 1] * ly  # rot @ local, without einsum's overhead
     v = omega[..., None] * _perp(r)
     a = alpha[..., None] * _perp(r) - (omega**2)[..., None] * r
     return r, v, a
