@@ -7,7 +7,8 @@ any C3D that ``animuscle analyze`` reads will do, e.g. a Schreiber–Moissenet t
 the same least-squares problem (:func:`animuscle.blend.physical.correct_gaps`) solved twice:
 
 - ``batched``: each Jacobian is one call of the residuals over every perturbed trajectory
-  at once (one column of every gap perturbed together, the block sparsity);
+  at once (the columns that no residual reads together perturbed together: a colouring
+  of the sparsity, a handful of groups per coordinate however many gaps there are);
 - ``scipy``: ``least_squares(jac_sparsity=...)``, scipy's sparse differences, one
   residual call per perturbation (the peer: the same groups and steps).
 
