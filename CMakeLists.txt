@@ -16,6 +16,7 @@ pybind11_add_module(_native
   animuscle/_native/bspline_basis.cpp
   animuscle/_native/bspline_solid.cpp
   animuscle/_native/planar_dynamics.cpp
+  animuscle/_native/planar_kinematics.cpp
   animuscle/_native/vector_math.cpp)
 target_include_directories(_native PRIVATE animuscle/_native)
 if(CMAKE_CXX_COMPILER_ID MATCHES "GNU|Clang")
@@ -25,7 +26,7 @@ if(CMAKE_CXX_COMPILER_ID MATCHES "GNU|Clang")
   endif()
 endif()
 
-# Vectorised sin/cos (glibc's libmvec) for the inverse-dynamics kernel: fast-math in this
+# Vectorised sin/cos (glibc's libmvec) for the planar kinematics and dynamics: fast-math in this
 # one small file only, and OpenMP SIMD pragmas without threads or an OpenMP runtime.
 set_source_files_properties(animuscle/_native/vector_math.cpp PROPERTIES
   COMPILE_OPTIONS "$<$<CXX_COMPILER_ID:GNU,Clang>:-ffast-math;-fopenmp-simd>")

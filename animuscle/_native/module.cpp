@@ -12,6 +12,7 @@
 #include "bspline_basis.hpp"
 #include "bspline_solid.hpp"
 #include "planar_dynamics.hpp"
+#include "planar_kinematics.hpp"
 
 namespace py = pybind11;
 
@@ -44,39 +45,85 @@ py::tuple basis_functions(const farray& knots, int degree, const farray& x, int 
     return py::make_tuple(span, out);
 }
 
+// The tree both planar kernels read, as a view of the arrays (which must outlive it).
+animuscle::PlanarTree tree_view(const iarray& parent, const iarray& joint_segment,
+                                const farray& angle_map, const farray& com, const farray& joint) {
+    require(parent.ndim() == 1 && joint_segment.ndim() == 1,
+            "parent and joint_segment must be one-dimensional");
+    const py::ssize_t ns = parent.shape(0), nq = joint_segment.shape(0);
+    require(nq >= 2, "the first two coordinates translate the root");
+    require(angle_map.ndim() == 2 && angle_map.shape(0) == ns && angle_map.shape(1) == nq,
+            "angle_map must be (n_segments, n_coordinates)");
+    require(com.ndim() == 2 && com.shape(0) == ns && com.shape(1) == 2 && joint.ndim() == 2 &&
+                joint.shape(0) == ns && joint.shape(1) == 2,
+            "com and joint must be (n_segments, 2)");
+    return {static_cast<int>(ns), static_cast<int>(nq), parent.data(), joint_segment.data(),
+            angle_map.data(),     com.data(),           joint.data()};
+}
+
+// The number of frames of q, qd, qdd, which must all be (n_frames, n_coordinates).
+py::ssize_t state_frames(const animuscle::PlanarTree& tree, const farray& q, const farray& qd,
+                         const farray& qdd) {
+    const py::ssize_t nq = tree.n_coordinates;
+    require(q.ndim() == 2 && q.shape(1) == nq, "q must be (n_frames, n_coordinates)");
+    const py::ssize_t n = q.shape(0);
+    require(qd.ndim() == 2 && qd.shape(0) == n && qd.shape(1) == nq &&
+                qdd.ndim() == 2 && qdd.shape(0) == n && qdd.shape(1) == nq,
+            "qd and qdd must have q's shape");
+    return n;
+}
+
+py::tuple planar_kinematics(const iarray& parent, const iarray& joint_segment,
+                            const farray& angle_map, const farray& com, const farray& joint,
+                            const farray& q, const farray& qd, const farray& qdd) {
+    const auto tree = tree_view(parent, joint_segment, angle_map, com, joint);
+    const py::ssize_t n = state_frames(tree, q, qd, qdd), ns = tree.n_segments;
+    const py::ssize_t two = 2;
+    py::array_t<double> angle({n, ns}), omega({n, ns}), alpha({n, ns});
+    py::array_t<double> origin({n, ns, two}), origin_vel({n, ns, two}), origin_acc({n, ns, two});
+    py::array_t<double> com_pos({n, ns, two}), com_vel({n, ns, two}), com_acc({n, ns, two});
+    py::array_t<double> rotation({n, ns, two, two});
+    const animuscle::SegmentKinematics out{
+        angle.mutable_data(),   omega.mutable_data(),      alpha.mutable_data(),
+        origin.mutable_data(),  origin_vel.mutable_data(), origin_acc.mutable_data(),
+        com_pos.mutable_data(), com_vel.mutable_data(),    com_acc.mutable_data(),
+        rotation.mutable_data()};
+    const double *qp = q.data(), *qdp = qd.data(), *qddp = qdd.data();
+    {
+        const py::gil_scoped_release release;  // safe: no Python objects touched below
+        animuscle::planar_kinematics(tree, n, qp, qdp, qddp, out);
+    }
+    return py::make_tuple(angle, omega, alpha, origin, origin_vel, origin_acc, com_pos, com_vel,
+                          com_acc, rotation);
+}
+
 py::array_t<double> planar_inverse_dynamics(
     const iarray& parent, const iarray& joint_segment, const farray& angle_map,
     const farray& mass, const farray& inertia, const farray& com, const farray& joint,
     double gravity, const farray& q, const farray& qd, const farray& qdd,
     const iarray& load_segment, const farray& load_force, const farray& load_point,
     const farray& load_moment) {
-    const py::ssize_t ns = parent.shape(0), nq = joint_segment.shape(0);
-    require(angle_map.ndim() == 2 && angle_map.shape(0) == ns && angle_map.shape(1) == nq,
-            "angle_map must be (n_segments, n_coordinates)");
-    require(mass.shape(0) == ns && inertia.shape(0) == ns, "one mass and inertia per segment");
-    require(com.ndim() == 2 && com.shape(0) == ns && joint.ndim() == 2 && joint.shape(0) == ns,
-            "com and joint must be (n_segments, 2)");
-    require(q.ndim() == 2 && q.shape(1) == nq, "q must be (n_frames, n_coordinates)");
-    const py::ssize_t n = q.shape(0);
-    require(qd.ndim() == 2 && qd.shape(0) == n && qd.shape(1) == nq &&
-                qdd.ndim() == 2 && qdd.shape(0) == n && qdd.shape(1) == nq,
-            "qd and qdd must have q's shape");
+    const auto tree = tree_view(parent, joint_segment, angle_map, com, joint);
+    const py::ssize_t ns = tree.n_segments, nq = tree.n_coordinates;
+    require(mass.ndim() == 1 && mass.shape(0) == ns && inertia.ndim() == 1 &&
+                inertia.shape(0) == ns,
+            "one mass and inertia per segment");
+    const py::ssize_t n = state_frames(tree, q, qd, qdd);
     const py::ssize_t nl = load_segment.shape(0);
     require(load_force.ndim() == 3 && load_force.shape(0) == n && load_force.shape(1) == nl &&
                 load_point.ndim() == 3 && load_point.shape(0) == n && load_point.shape(1) == nl &&
                 load_moment.ndim() == 2 && load_moment.shape(0) == n && load_moment.shape(1) == nl,
             "external loads must be (n_frames, n_loads, 2) and (n_frames, n_loads)");
-    animuscle::PlanarTree tree{static_cast<int>(ns), static_cast<int>(nq), parent.data(),
-                               joint_segment.data(), angle_map.data(), mass.data(),
-                               inertia.data(), com.data(), joint.data(), gravity};
-    animuscle::ExternalLoads loads{static_cast<int>(nl), load_segment.data(), load_force.data(),
-                                   load_point.data(), load_moment.data()};
+    const animuscle::MassProperties masses{mass.data(), inertia.data()};
+    const animuscle::ExternalLoads loads{static_cast<int>(nl), load_segment.data(),
+                                         load_force.data(), load_point.data(),
+                                         load_moment.data()};
     py::array_t<double> tau({n, nq});
     double* out = tau.mutable_data();
     const double *qp = q.data(), *qdp = qd.data(), *qddp = qdd.data();
     {
         const py::gil_scoped_release release;  // safe: no Python objects touched below
-        animuscle::planar_inverse_dynamics(tree, loads, n, qp, qdp, qddp, out);
+        animuscle::planar_inverse_dynamics(tree, masses, gravity, loads, n, qp, qdp, qddp, out);
     }
     return tau;
 }
@@ -179,6 +226,16 @@ PYBIND11_MODULE(_native, m) {
 Returns (span, values): span (n,) int64 with knots[span] <= x < knots[span + 1], and
 values (n, n_derivs + 1, degree + 1) with values[k, d, j] the d-th derivative of
 N_{span[k] - degree + j}(x[k]). Arguments are trusted: validate them in Python.)doc");
+    m.def("planar_kinematics", &planar_kinematics, py::arg("parent"), py::arg("joint_segment"),
+          py::arg("angle_map"), py::arg("com"), py::arg("joint"), py::arg("q"), py::arg("qd"),
+          py::arg("qdd"),
+          R"doc(Forward kinematics of every segment of a planar tree on a floating base.
+
+q, qd, qdd (n_frames, n_coordinates). Returns the tuple (angle, omega, alpha, origin,
+origin_vel, origin_acc, com, com_vel, com_acc, rotation): the first three
+(n_frames, n_segments) rad, rad/s, rad/s²; the next six (n_frames, n_segments, 2) m,
+m/s, m/s²; rotation (n_frames, n_segments, 2, 2) segment-to-world. See
+animuscle.skeleton.model; arguments are trusted (finite states).)doc");
     m.def("planar_inverse_dynamics", &planar_inverse_dynamics, py::arg("parent"),
           py::arg("joint_segment"), py::arg("angle_map"), py::arg("mass"), py::arg("inertia"),
           py::arg("com"), py::arg("joint"), py::arg("gravity"), py::arg("q"), py::arg("qd"),

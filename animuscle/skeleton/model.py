@@ -29,6 +29,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .. import _native
 from ..errors import ModelError
 
 __all__ = [
@@ -126,12 +127,6 @@ class SagittalModel:
         return inverse_dynamics(self, q, qd, qdd, external)
 
 
-def _rot(phi):
-    """(..., 2, 2) rotation matrices for angles (...)."""
-    c, s = np.cos(phi), np.sin(phi)
-    return np.stack([np.stack([c, -s], -1), np.stack([s, c], -1)], -2)
-
-
 def _perp(v):
     """Rotate (..., 2) vectors by +90°: z × v."""
     return np.stack([-v[..., 1], v[..., 0]], -1)
@@ -143,8 +138,8 @@ class SegmentKinematics:
 
     angle, omega, alpha : (n, 7) rad, rad/s, rad/s² absolute segment angles.
     origin, origin_vel, origin_acc : (n, 7, 2) m, m/s, m/s² frame origins (proximal joints).
-    com, com_vel, com_acc : (n, 7, 2) centres of mass.
-    rotation : (n, 7, 2, 2) segment-to-world rotations.
+    com, com_vel, com_acc : (n, 7, 2) m, m/s, m/s² centres of mass.
+    rotation : (n, 7, 2, 2) segment-to-world rotations, [[cos, -sin], [sin, cos]] of angle.
     """
 
     angle: np.ndarray
@@ -171,7 +166,11 @@ def _check_state(name, a, n=None) -> np.ndarray:
 
 
 def _moving_points(rot, omega, alpha, local):
-    """World offset, velocity and acceleration of body-fixed offsets local (..., 2)."""
+    """World offset, velocity and acceleration of body-fixed offsets local (..., 2).
+
+    The same rigid-body formulas as the native kernel's (r = R local, v = omega z × r,
+    a = alpha z × r - omega² r), for points the kernel does not compute.
+    """
     local = np.asarray(local)
     lx, ly = local[..., 0, None], local[..., 1, None]  # (..., 1): against rot's last axis
     r = rot[..., 0] * lx + rot[..., 1] * ly  # rot @ local, without einsum's overhead
@@ -183,28 +182,21 @@ def _moving_points(rot, omega, alpha, local):
 def segment_kinematics(model: SagittalModel, q, qd=None, qdd=None) -> SegmentKinematics:
     """Forward kinematics of all segments for all frames.
 
-    q, qd, qdd : (n, 9) generalised positions, velocities, accelerations (qd and qdd
-    default to zero).
+    q, qd, qdd : (n, 9) or (9,) generalised positions (m, rad), velocities and
+    accelerations (qd and qdd default to zero); a single (9,) state is one frame.
+
+    Computed in the native module (one pass over the frames, GIL released), with the
+    same forward recursion as :func:`animuscle.skeleton.inverse_dynamics`.
     """
     q = _check_state("q", q)
     n = q.shape[0]
     qd = np.zeros_like(q) if qd is None else _check_state("qd", qd, n)
     qdd = np.zeros_like(q) if qdd is None else _check_state("qdd", qdd, n)
-    angle, omega, alpha = q @ ANGLE_MAP.T, qd @ ANGLE_MAP.T, qdd @ ANGLE_MAP.T
-    rot = _rot(angle)
-    origin = np.empty((n, 7, 2))
-    origin_vel = np.empty((n, 7, 2))
-    origin_acc = np.empty((n, 7, 2))
-    origin[:, 0], origin_vel[:, 0], origin_acc[:, 0] = q[:, :2], qd[:, :2], qdd[:, :2]
-    for i in range(1, 7):  # parents come first; 7 segments, not frames
-        p = PARENT[i]
-        r, v, a = _moving_points(rot[:, p], omega[:, p], alpha[:, p], model.joint[i])
-        origin[:, i] = origin[:, p] + r
-        origin_vel[:, i] = origin_vel[:, p] + v
-        origin_acc[:, i] = origin_acc[:, p] + a
-    r, v, a = _moving_points(rot, omega, alpha, model.com)
-    return SegmentKinematics(angle, omega, alpha, origin, origin_vel, origin_acc,
-                             origin + r, origin_vel + v, origin_acc + a, rot)
+    for name, a in (("q", q), ("qd", qd), ("qdd", qdd)):
+        if not np.all(np.isfinite(a)):  # the kernel's vectorised sin/cos assume finite angles
+            raise ModelError(f"{name} has non-finite values")
+    return SegmentKinematics(*_native.planar_kinematics(
+        PARENT, JOINT_SEGMENT, ANGLE_MAP, model.com, model.joint, q, qd, qdd))
 
 
 def points_on_segment(kin: SegmentKinematics, segment: int, local) -> tuple[np.ndarray, ...]:

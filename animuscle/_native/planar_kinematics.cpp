@@ -1,0 +1,114 @@
+#include "planar_kinematics.hpp"
+
+#include "vector_math.hpp"
+
+#include <algorithm>
+
+namespace animuscle {
+
+PlanarForwardPass::PlanarForwardPass(const PlanarTree& tree) : tree_(tree) {
+    // The angle map is sparse (a segment turns with the few coordinates above it), so
+    // the loops below walk its non-zero entries only.
+    const int ns = tree.n_segments, nq = tree.n_coordinates;
+    for (int i = 0; i < ns; ++i)
+        for (int k = 2; k < nq; ++k)
+            if (tree.angle_map[i * nq + k] != 0.0)
+                entries_.push_back({i, k, tree.angle_map[i * nq + k]});
+}
+
+void PlanarForwardPass::run(std::int64_t m, const double* q, const double* qd,
+                            const double* qdd, const KinematicsArrays& out) const {
+    const PlanarTree& t = tree_;
+    const int ns = t.n_segments, nq = t.n_coordinates;
+    // First the angles of all m frames, so that their trigonometry runs vectorised.
+    std::fill(out.angle, out.angle + m * ns, 0.0);
+    for (std::int64_t f = 0; f < m; ++f)
+        for (const Entry& e : entries_)
+            out.angle[f * ns + e.segment] += e.value * q[f * nq + e.coordinate];
+    cos_sin(m * ns, out.angle, out.cos, out.sin);
+    for (std::int64_t f = 0; f < m; ++f) {
+        const double* qf = q + f * nq;
+        const double* qdf = qd + f * nq;
+        const double* qddf = qdd + f * nq;
+        const double* c = out.cos + f * ns;
+        const double* s = out.sin + f * ns;
+        double* omega = out.omega + f * ns;
+        double* alpha = out.alpha + f * ns;
+        double* o = out.origin + f * ns * 2;
+        double* v = out.origin_vel + f * ns * 2;
+        double* a = out.origin_acc + f * ns * 2;
+        double* co = out.com + f * ns * 2;
+        double* cv = out.com_vel + f * ns * 2;
+        double* ca = out.com_acc + f * ns * 2;
+        std::fill(omega, omega + ns, 0.0);
+        std::fill(alpha, alpha + ns, 0.0);
+        for (const Entry& e : entries_) {
+            omega[e.segment] += e.value * qdf[e.coordinate];
+            alpha[e.segment] += e.value * qddf[e.coordinate];
+        }
+        // Frame origins, parents first: each is a point fixed in its parent.
+        for (int i = 0; i < ns; ++i) {
+            const std::int64_t p = t.parent[i];
+            if (p < 0) {
+                o[2 * i] = qf[0];
+                o[2 * i + 1] = qf[1];
+                v[2 * i] = qdf[0];
+                v[2 * i + 1] = qdf[1];
+                a[2 * i] = qddf[0];
+                a[2 * i + 1] = qddf[1];
+                continue;
+            }
+            const double jx = t.joint[2 * i], jy = t.joint[2 * i + 1];
+            const double rx = c[p] * jx - s[p] * jy;
+            const double ry = s[p] * jx + c[p] * jy;
+            const double w2 = omega[p] * omega[p];
+            o[2 * i] = o[2 * p] + rx;
+            o[2 * i + 1] = o[2 * p + 1] + ry;
+            v[2 * i] = v[2 * p] - omega[p] * ry;
+            v[2 * i + 1] = v[2 * p + 1] + omega[p] * rx;
+            a[2 * i] = a[2 * p] - alpha[p] * ry - w2 * rx;
+            a[2 * i + 1] = a[2 * p + 1] + alpha[p] * rx - w2 * ry;
+        }
+        // Centres of mass: points fixed in their own segments.
+        for (int i = 0; i < ns; ++i) {
+            const double lx = t.com[2 * i], ly = t.com[2 * i + 1];
+            const double rx = c[i] * lx - s[i] * ly;
+            const double ry = s[i] * lx + c[i] * ly;
+            const double w2 = omega[i] * omega[i];
+            co[2 * i] = o[2 * i] + rx;
+            co[2 * i + 1] = o[2 * i + 1] + ry;
+            cv[2 * i] = v[2 * i] - omega[i] * ry;
+            cv[2 * i + 1] = v[2 * i + 1] + omega[i] * rx;
+            ca[2 * i] = a[2 * i] - alpha[i] * ry - w2 * rx;
+            ca[2 * i + 1] = a[2 * i + 1] + alpha[i] * rx - w2 * ry;
+        }
+    }
+}
+
+void planar_kinematics(const PlanarTree& tree, std::int64_t n_frames, const double* q,
+                       const double* qd, const double* qdd, const SegmentKinematics& out) {
+    const PlanarForwardPass pass(tree);
+    const int ns = tree.n_segments, nq = tree.n_coordinates;
+    constexpr std::int64_t block = PlanarForwardPass::block;
+    // Everything but cos and sin goes straight into the outputs; those two live for one
+    // block and become the rotation matrices.
+    std::vector<double> cos_block(static_cast<std::size_t>(block * ns)), sin_block(cos_block.size());
+    for (std::int64_t n0 = 0; n0 < n_frames; n0 += block) {
+        const std::int64_t m = std::min(block, n_frames - n0);
+        const std::int64_t one = n0 * ns, two = 2 * one;
+        const KinematicsArrays view{out.angle + one,      cos_block.data(),     sin_block.data(),
+                                    out.omega + one,      out.alpha + one,      out.origin + two,
+                                    out.origin_vel + two, out.origin_acc + two, out.com + two,
+                                    out.com_vel + two,    out.com_acc + two};
+        pass.run(m, q + n0 * nq, qd + n0 * nq, qdd + n0 * nq, view);
+        double* rot = out.rotation + 4 * one;
+        for (std::int64_t k = 0; k < m * ns; ++k) {
+            rot[4 * k] = cos_block[k];
+            rot[4 * k + 1] = -sin_block[k];
+            rot[4 * k + 2] = sin_block[k];
+            rot[4 * k + 3] = cos_block[k];
+        }
+    }
+}
+
+}  // namespace animuscle
