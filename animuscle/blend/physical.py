@@ -38,7 +38,10 @@ residuals, each made dimensionless (m g the body weight):
   heel's contact area to the hallux); and force · (the part of F the predicted ground
   reactions do not supply) / (m g), which is all of F in flight: nothing outside pushes;
 - joint limits: limit · the angle (rad) outside :data:`JOINT_LIMITS`;
-- a pull towards the warm start, prior · delta (m or rad).
+- a pull towards the warm start, prior · delta (m or rad), and smoothness, jerk · the
+  joint angles' jerk (rad/s³: the change of their analytic acceleration per frame pair,
+  times the rate), which the key velocity and acceleration functions would otherwise
+  raise (their third derivative jumps at the keys).
 
 The weights are a :class:`Weights`: :data:`INBETWEEN_WEIGHTS` by default,
 :data:`TRANSITION_WEIGHTS` for a transition's window.
@@ -104,16 +107,20 @@ class Weights:
     force: float = 10.0
     cop: float = 100.0
     limit: float = 100.0
-    prior: float = 3.0
+    prior: float = 60.0
+    jerk: float = 3e-4
 
 
-# In-betweening: the keys are real poses, their slips small; a squared slip term there
-# trades joint RMSE and torque rate for little skate (24 S-M trials, keys every 10).
+# In-betweening (chosen on the 24 S-M trials, keys every 10): the keys are real poses and
+# their slips small, so no squared slip term (it costs joint RMSE and torque rate for
+# little skate); the prior holds the joints near the spline (at 30 the skate is 1.6 mm
+# lower but the joint RMSE 40 % above the spline's); the jerk term keeps the joints' jerk
+# near twice the spline's (without it, nine times).
 INBETWEEN_WEIGHTS = Weights()
 # A transition's warm start slides its stance foot by centimetres and dips its swing foot
 # into the floor: the squared slip, a firmer floor and ground reaction hold them (84
 # C4<->C5 transitions of 12 subjects).
-TRANSITION_WEIGHTS = Weights(slip_sq=30000.0, floor=30000.0, force=100.0)
+TRANSITION_WEIGHTS = Weights(slip_sq=30000.0, floor=30000.0, force=100.0, prior=3.0, jerk=0.0)
 
 
 def n_interior(frames: int) -> int:
@@ -279,7 +286,7 @@ def _support_distance(contact, heel, toe, cop_x) -> np.ndarray:
 
 def correct_gaps(model, warm, warm_d, warm_dd, gaps, contact, rate: float, floor: float,
                  max_nfev: int = 15, jacobian: str = "batched", free_end_x: bool = False,
-                 weights: Weights = INBETWEEN_WEIGHTS) -> np.ndarray:
+                 weights: Weights = INBETWEEN_WEIGHTS, x_scale="jac") -> np.ndarray:
     """The warm start corrected over ``gaps`` (see the module docstring); returns (m, 9).
 
     warm, warm_d, warm_dd : (m, 9) the warm start and its first two time derivatives
@@ -289,7 +296,10 @@ def correct_gaps(model, warm, warm_d, warm_dd, gaps, contact, rate: float, floor
     its stance foot fits): one more function, the smoothstep 10 s³ - 15 s⁴ + 6 s⁵ over
     the whole span in pelvis x alone, with zero rate and acceleration at both ends, so
     that the end keeps the warm start's velocity and acceleration and moves by its free
-    coefficient (m); weights : the penalties' :class:`Weights`;
+    coefficient (m); weights : the penalties' :class:`Weights`; x_scale : least_squares'
+    (``"jac"``: by the Jacobian's column norms, with which the in-between converges within
+    the evaluation budget; a transition passes 0.01 m or rad, which takes the large
+    violations of its warm start in smaller steps);
     jacobian : "batched" (one call over all perturbed trajectories per Jacobian) or
     "scipy" (scipy's own sparse finite differences, one call per perturbation: the
     benchmark's peer: the same problem and steps, scipy's own column order).
@@ -353,12 +363,14 @@ def correct_gaps(model, warm, warm_d, warm_dd, gaps, contact, rate: float, floor
             ((np.clip(lo - q[..., 3:], 0.0, None) + np.clip(q[..., 3:] - hi, 0.0, None))
              * w.limit).reshape(size, -1),
             (delta * w.prior).reshape(size, -1),
+            (np.diff(qdd[..., 3:], axis=1) * (rate * w.jerk)).reshape(size, -1),
         ], axis=1)
 
     # The frames each residual row reads, in the order above (pairs f, f + 1; frames f, f).
     pairs, frames = np.arange(m - 1), np.arange(m)
     blocks = [(pairs, 6), (pairs, 2), (frames, 6), (pairs, 2), (pairs, 2), (frames, 4),
-              (frames, 1), (frames, 1), (frames, 2), (frames, 1), (frames, 6), (frames, 9)]
+              (frames, 1), (frames, 1), (frames, 2), (frames, 1), (frames, 6), (frames, 9),
+              (pairs, 6)]
     first = np.concatenate([np.repeat(f, k) for f, k in blocks])
     second = first + np.concatenate([np.full(f.size * k, f is pairs, dtype=int) for f, k in blocks])
     rows, cols, group = _jacobian_structure(G, first, second)
@@ -384,7 +396,7 @@ def correct_gaps(model, warm, warm_d, warm_dd, gaps, contact, rate: float, floor
     else:
         raise BlendError(f"jacobian must be 'batched' or 'scipy', got {jacobian!r}")
     sol = least_squares(lambda x: residuals(x[None])[0], np.zeros(n_x), method="trf",
-                        x_scale=0.01, max_nfev=max_nfev, tr_options={"maxiter": LSMR_ITERATIONS}, **options)
+                        x_scale=x_scale, max_nfev=max_nfev, tr_options={"maxiter": LSMR_ITERATIONS}, **options)
     return warm + G[0] @ (sol.x.reshape(-1, 9) * mask)
 
 

@@ -83,4 +83,4 @@ def physical_transition(model, qa, qb, rate: float, t_from: float, t_to: float, 
     contact = transition_contacts(model, qa, qb, warm, rate, t_from, t_to)
     m = warm.shape[0]
     return correct_gaps(model, warm, warm_d, warm_dd, [(0, m - 1)], contact, rate, floor,
-                        free_end_x=True, weights=TRANSITION_WEIGHTS)
+                        free_end_x=True, weights=TRANSITION_WEIGHTS, x_scale=0.01)
