@@ -10,6 +10,7 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+import textwrap
 from pathlib import Path
 
 import numpy as np
@@ -24,6 +25,8 @@ examples:
   animuscle validate walk.c3d --plot plots/    GRF predicted from kinematics vs. force plates
   animuscle validate data/*.c3d --json         many trials, one JSON object
   animuscle export walk.c3d -o walk.usdc       skeleton animation + muscle meshes as USD
+  animuscle blend walk.c3d --keys every:10 -o inbetween.usdc --json
+                                               fill every 10th frame's gaps three ways, scored
   animuscle demo -o demo/                      the whole pipeline on the bundled synthetic walk
 """
 
@@ -32,6 +35,18 @@ def _progress(iterable, args, **kw):
     from tqdm import tqdm
 
     return tqdm(iterable, disable=args.quiet or not sys.stderr.isatty(), file=sys.stderr, **kw)
+
+BLEND_EXAMPLES = """\
+examples:
+  animuscle blend walk.c3d --keys every:10 -o inbetween.usdc -o inbetween.npz
+      keep every 10th frame, rebuild the rest by crossfade, spline and physical, and score
+      each against the frames left out (and the recorded frames themselves)
+  animuscle blend walk.c3d --keys 0.2,0.5,0.9,1.3 --method physical -o keys.usda --json
+      keys at these times (s), the physical in-between only, metrics as JSON
+  animuscle blend slow.c3d fast.c3d --from 0.8 --to 0.3 --window 0.4 -o slow_to_fast.usdc
+      from slow.c3d at 0.8 s into fast.c3d at 0.3 s over 0.4 s by crossfade, inertialize and
+      physical (which also picks where B lands along the walk: b_shift_m in --json)
+"""
 
 
 def _common(p: argparse.ArgumentParser) -> None:
@@ -145,7 +160,8 @@ def build_parser() -> argparse.ArgumentParser:
     _common(p)
 
     p = sub.add_parser("blend", help="in-betweening and transitions, with physical-plausibility metrics",
-                       description="In-betweening (one trial, --keys): keep the poses at the key "
+                       description=textwrap.fill(  # wrapped here: the raw formatter keeps the epilog
+                           "In-betweening (one trial, --keys): keep the poses at the key "
                                    "frames, rebuild every frame between them with each method and "
                                    "compare with the real frames left out. Transition (two trials, "
                                    "--from/--to/--window): from A at TA into B at TB, B moved to "
@@ -156,7 +172,8 @@ def build_parser() -> argparse.ArgumentParser:
                                    "(Blender: one armature and action per method); time code = "
                                    "the trial's frame (a transition: A's), timeCodesPerSecond = "
                                    "capture rate; or NPZ, every method's trajectories. Give -o "
-                                   "twice for both. Unreal: --meters-per-unit 0.01.")
+                                   "twice for both. Unreal: --meters-per-unit 0.01.", 80, break_on_hyphens=False),
+                       epilog=BLEND_EXAMPLES, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("trials", type=Path, nargs="+", metavar="TRIAL.c3d", help="one trial, or A and B")
     p.add_argument("--keys", metavar="every:N|T1,T2,...",
                    help="key frames: every N frames, or times in seconds (in-betweening)")
