@@ -8,7 +8,8 @@ the same least-squares problem (:func:`animuscle.blend.physical.correct_gaps`) s
 
 - ``batched``: each Jacobian is one call of the residuals over every perturbed trajectory
   at once (the columns that no residual reads together perturbed together: a colouring
-  of the sparsity, a handful of groups per coordinate however many gaps there are);
+  of the sparsity, a handful of groups per coordinate however many gaps there are), its
+  exact zeros (inactive penalties) dropped before the trust-region solver sees it;
 - ``scipy``: ``least_squares(jac_sparsity=...)``, scipy's sparse differences, one
   residual call per perturbation (the peer: the same groups and steps).
 

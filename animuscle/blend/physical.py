@@ -13,16 +13,17 @@ keys a < b a clamped B-spline of degree 5 (a quintic polynomial piece per knot s
 
 delta is zero at every key, so the keys' poses are kept; its first two derivatives are
 continuous across the keys, so the result is C2; at the first and last key they are
-zero, so the ends keep the warm start's velocity and acceleration (a transition's clips).
-The coefficients (all gaps in one problem) minimise, with
-``scipy.optimize.least_squares`` (trust region reflective), the sum of squares of these
-residuals, each made dimensionless (m g the body weight):
+zero, so the ends keep the warm start's velocity and acceleration (a transition's clips;
+``free_end_x`` of :func:`correct_gaps` also lets the last pose move along x). The
+coefficients (all gaps in one problem) minimise, with ``scipy.optimize.least_squares``
+(trust region reflective), the sum of squares of these residuals, each made
+dimensionless (m g the body weight, f_s the frame rate):
 
 - torque rate and effort: the six joint moments tau from inverse dynamics with the
   top-down predicted ground reactions (:func:`animuscle.skeleton.contact.predict_ground_reactions`,
-  smooth sharing, on the contacts below), rate · Δtau · rate / (m g) per frame pair and
-  effort · tau / (m g) per frame, and the total ground reaction's rate, rate · ΔF · rate /
-  (m g) (the whole body's, which the joint moments need not show);
+  smooth sharing, on the contacts below), torque_rate · Δtau · f_s / (m g) per frame pair
+  and effort · tau / (m g) per frame, and the total ground reaction's rate, torque_rate ·
+  ΔF · f_s / (m g) (the whole body's, which the joint moments need not show);
 - no sliding: slip · l1(floor slip, :func:`animuscle.blend.metrics.floor_slip`, m) and
   slip_sq · (floor slip) per frame pair at which a foot is in contact, where l1(r)² is
   the pseudo-Huber function of scale SLIP_SCALE (:func:`_l1`): beyond SLIP_SCALE it grows
@@ -40,7 +41,7 @@ residuals, each made dimensionless (m g the body weight):
 - joint limits: limit · the angle (rad) outside :data:`JOINT_LIMITS`;
 - a pull towards the warm start, prior · delta (m or rad), and smoothness, jerk · the
   joint angles' jerk (rad/s³: the change of their analytic acceleration per frame pair,
-  times the rate), which the key velocity and acceleration functions would otherwise
+  times f_s), which the key velocity and acceleration functions would otherwise
   raise (their third derivative jumps at the keys).
 
 The weights are a :class:`Weights`: :data:`INBETWEEN_WEIGHTS` by default,
@@ -51,9 +52,10 @@ functions' derivatives). The Jacobian is by forward differences. A residual read
 frame or one frame pair, and so only the few basis functions non-zero there; basis
 functions that no residual reads together are perturbed at once (a greedy colouring,
 :func:`_jacobian_structure`: the most interior functions of a gap, plus 4, groups per
-coordinate however many gaps there are), and all the perturbed trajectories and the unperturbed one go through the
-residuals (and the C++ inverse dynamics) in one batched call per Jacobian. The
-trust-region steps are solved by LSMR, held to LSMR_ITERATIONS.
+coordinate however many gaps there are), and all the perturbed trajectories and the
+unperturbed one go through the residuals (and the C++ kinematics and inverse dynamics)
+in one batched call per Jacobian. The trust-region steps are solved by LSMR, held to
+LSMR_ITERATIONS, on the Jacobian without its exact zeros (inactive penalties).
 
 Contacts come from the keys (:func:`key_contacts`), never from the frames left out: the
 trial's event detector run on the warm start, and a foot in contact at both keys of a
@@ -86,7 +88,7 @@ DEGREE = 5
 N_FREE = 3  # interior functions per gap, at least
 FRAMES_PER_FUNCTION = 4  # and one per this many frames of a longer gap
 MIN_GAP = 6  # frames: shorter gaps keep the spline (too few frames to correct)
-LSMR_ITERATIONS = 60  # per trust-region step: the steps need not be exact, the gaps are separate
+LSMR_ITERATIONS = 60  # per trust-region step: the steps need not be exact
 STEP_TIME = 0.3  # s: no step (lift-off, swing, strike) fits in a shorter gap
 # Hip, knee, ankle (rad, our sign conventions: flexion and dorsiflexion positive), generous
 # bounds around the normal adult ranges of motion (Soucie et al. 2011, Haemophilia 17:500):
@@ -99,7 +101,7 @@ SLIP_SCALE = 1e-4  # m: slips beyond this are penalised like |slip| (see _l1)
 class Weights:
     """The penalty weights of the module docstring (each residual is dimensionless)."""
 
-    rate: float = 0.6
+    torque_rate: float = 0.6
     effort: float = 0.02
     slip: float = 10000.0
     slip_sq: float = 0.0
@@ -202,13 +204,13 @@ def _correction_basis(m: int, gaps, rate: float) -> np.ndarray:
     """(3, m, n_basis): the correction's basis functions over the m frames and their first
     two time derivatives (per s).
 
-    Per gap (a, b), n_interior(b - a) interior functions (:func:`_gap_basis`). Per key shared by two
-    gaps (not the first or last key), two more that change the key's velocity and
-    acceleration, and with them both gaps': on the gap before, the quintic Hermite
-    functions of unit slope and unit curvature at its end, on the gap after those at its
-    start, scaled so that a unit coefficient changes the key's velocity by 1 / F per frame
-    and its acceleration by 1 / F² per frame², F the mean of the two gaps' lengths in
-    frames (so the coefficients are in rad or m, like the interior ones).
+    Per gap (a, b), n_interior(b - a) interior functions (:func:`_gap_basis`). Per key
+    shared by two gaps (not the first or last key), two more that change the key's
+    velocity and acceleration, and with them both gaps': on the gap before, the quintic
+    Hermite functions of unit slope and unit curvature at its end, on the gap after those
+    at its start, scaled so that a unit coefficient changes the key's velocity by 1 / F per
+    frame and its acceleration by 1 / F² per frame², F the mean of the two gaps' lengths
+    in frames (so the coefficients are in rad or m, like the interior ones).
     """
     shared = [k for k in range(1, len(gaps)) if gaps[k - 1][1] == gaps[k][0]]
     start = np.cumsum([0] + [n_interior(b - a) for a, b in gaps])
@@ -350,8 +352,8 @@ def correct_gaps(model, warm, warm_d, warm_dd, gaps, contact, rate: float, floor
         size = q.shape[0]
         slip = floor_slip(model, q, floor, kin) * pair_contact
         return np.concatenate([
-            (np.diff(tau, axis=1) * (rate * w.rate)).reshape(size, -1),
-            (np.diff(total, axis=1) * (rate * w.rate)).reshape(size, -1),
+            (np.diff(tau, axis=1) * (rate * w.torque_rate)).reshape(size, -1),
+            (np.diff(total, axis=1) * (rate * w.torque_rate)).reshape(size, -1),
             (tau * w.effort).reshape(size, -1),
             (_l1(slip, SLIP_SCALE) * w.slip).reshape(size, -1),
             (slip * w.slip_sq).reshape(size, -1),
