@@ -105,8 +105,9 @@ def test_keys_every_ends_on_last_frame_and_errors_are_animuscle_errors():
 
 # ------------------------------------------------------------------ transitions
 
-def test_quintic_offset_boundary_conditions():
-    """Fit the exact quintic from samples and read its derivatives at both ends."""
+def test_quintic_offset_boundary_conditions_and_derivatives():
+    """Fit the exact quintic from samples: its derivatives at both ends are the boundary
+    conditions, and nu = 1, 2 are its derivatives everywhere."""
     from numpy.polynomial import Polynomial
 
     rng = np.random.default_rng(2)
@@ -121,7 +122,11 @@ def test_quintic_offset_boundary_conditions():
         assert p.deriv(2)(0.0) == pytest.approx(a0[j], abs=1e-6)
         for d in range(3):
             assert p.deriv(d)(T) == pytest.approx(0.0, abs=1e-6 * 10**d)
-    np.testing.assert_array_equal(quintic_offset(x0, v0, a0, T, np.array([T, 2 * T])), 0.0)
+        for nu in (1, 2):
+            np.testing.assert_allclose(quintic_offset(x0, v0, a0, T, t, nu)[:, j], p.deriv(nu)(t),
+                                       atol=1e-6 * 10**nu)
+    for nu in (0, 1, 2):
+        np.testing.assert_array_equal(quintic_offset(x0, v0, a0, T, np.array([T, 2 * T]), nu), 0.0)
 
 
 def test_inertialize_continues_a_and_lands_on_b():

@@ -1,6 +1,5 @@
-"""Transitions: the quintic offset's derivatives, the inertialized warm start and the
-physical transition (its ends against the clips, its contact metrics on a real C4 -> C5
-pair, its errors)."""
+"""Transitions: the inertialized warm start and the physical transition (its ends
+against the clips, its contact metrics on a real C4 -> C5 pair, its errors)."""
 
 from __future__ import annotations
 
@@ -8,7 +7,7 @@ import numpy as np
 import pytest
 from test_dynamics import random_model
 
-from animuscle.blend import TransitionError, WindowError, inertialize, quintic_offset
+from animuscle.blend import TransitionError, WindowError, inertialize
 from animuscle.blend.physical_transition import physical_transition
 from animuscle.blend.report import TRANSITION_REPORT_METHODS, transition_report
 from animuscle.blend.transition import (
@@ -19,24 +18,6 @@ from animuscle.blend.transition import (
 from animuscle.errors import AnimuscleError
 
 RATE = 100.0
-
-
-def test_quintic_offset_derivatives_are_the_polynomials():
-    """nu = 1, 2 against the derivatives of the exact quintic fitted to nu = 0's samples."""
-    from numpy.polynomial import Polynomial
-
-    rng = np.random.default_rng(7)
-    x0, v0, a0 = rng.normal(size=(3, 4))
-    T = 0.43
-    t = np.linspace(0.0, T, 40)
-    x = quintic_offset(x0, v0, a0, T, t)
-    for j in range(4):
-        p = Polynomial.fit(t, x[:, j], 5, domain=[0, T], window=[0, T])
-        for nu in (1, 2):
-            np.testing.assert_allclose(quintic_offset(x0, v0, a0, T, t, nu)[:, j], p.deriv(nu)(t),
-                                       atol=1e-6 * 10**nu)
-    for nu in (0, 1, 2):
-        np.testing.assert_array_equal(quintic_offset(x0, v0, a0, T, np.array([T, 1.5 * T]), nu), 0.0)
 
 
 def _sine_clips():

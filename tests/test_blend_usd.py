@@ -9,7 +9,12 @@ import sys
 import numpy as np
 import pytest
 from pxr import Usd, UsdGeom, UsdSkel
-from test_usd_export import JOINT_NAMES, blender_python, validation_errors
+from test_usd_export import (
+    JOINT_NAMES,
+    blender_python,
+    run_in_blender,
+    validation_errors,
+)
 
 from animuscle.analysis import analyze_trial
 from animuscle.blend import compare_inbetween, keys_every
@@ -205,20 +210,14 @@ print("ANIMUSCLE_JSON " + json.dumps(out))
 
 
 def test_blender_imports_one_armature_and_action_per_method(tmp_path):
-    exe = blender_python()
+    blender_python()  # skip (or fail in CI) before any work when Blender is not there
     a = analyze_trial(load_trial(demo_clip_path()))
     report = compare_inbetween(a, keys_every(15, a.kin.q.shape[0]), ("crossfade", "spline"))
     out = tmp_path / "blend.usdc"
     codes = a.kin.frames[report["frames"]]
     export_animations(a.model, report["trajectories"], codes, out, name="demo_walk", rate=100.0)
     probe = [int(codes[0]), int(codes[len(codes) // 2]) + 3, int(codes[-1])]
-    script = tmp_path / "probe.py"
-    script.write_text(BLENDER_SCRIPT)
-    proc = subprocess.run([exe, str(script), str(out), json.dumps(probe)], capture_output=True,
-                          text=True, timeout=600, cwd=tmp_path, check=False)
-    assert proc.returncode == 0, proc.stderr[-2000:]
-    line = [x for x in proc.stdout.splitlines() if x.startswith("ANIMUSCLE_JSON ")]
-    got = json.loads(line[-1].split(" ", 1)[1])
+    got = run_in_blender(BLENDER_SCRIPT, out, probe, tmp_path)
     assert got["frame_range"] == [probe[0], probe[-1]]
     assert sorted(got["armatures"]) == ["crossfade_skeleton", "spline_skeleton"]
     stage = Usd.Stage.Open(str(out))

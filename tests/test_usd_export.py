@@ -361,20 +361,26 @@ def blender_python():
     return exe
 
 
+def run_in_blender(script_text: str, usd_path, probe, tmp_path) -> dict:
+    """Run ``script_text`` in Blender's Python on the USD file with the probe frames (its
+    last two arguments) and return the JSON object it prints after ``ANIMUSCLE_JSON``."""
+    script = tmp_path / "probe.py"
+    script.write_text(script_text)
+    proc = subprocess.run([blender_python(), str(script), str(usd_path), json.dumps(probe)],
+                          capture_output=True, text=True, timeout=600, cwd=tmp_path, check=False)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    line = [x for x in proc.stdout.splitlines() if x.startswith("ANIMUSCLE_JSON ")]
+    return json.loads(line[-1].split(" ", 1)[1])
+
+
 @pytest.mark.parametrize("mpu, frames", [(1.0, None), (0.01, (30, 150))], ids=["blender-m", "unreal-cm"])
 def test_blender_imports_the_export(demo, tmp_path, mpu, frames):
-    exe = blender_python()
+    blender_python()  # skip (or fail in CI) before the export when Blender is not there
     out = tmp_path / "walk.usdc"
     info = export_usd(demo, out, meters_per_unit=mpu, frames=frames)
     first, last = info["start_time_code"], info["end_time_code"]
     probe = [first, (first + last) // 2, last]
-    script = tmp_path / "probe.py"
-    script.write_text(BLENDER_SCRIPT)
-    proc = subprocess.run([exe, str(script), str(out), json.dumps(probe)], capture_output=True,
-                          text=True, timeout=600, cwd=tmp_path, check=False)
-    assert proc.returncode == 0, proc.stderr[-2000:]
-    line = [x for x in proc.stdout.splitlines() if x.startswith("ANIMUSCLE_JSON ")]
-    got = json.loads(line[-1].split(" ", 1)[1])
+    got = run_in_blender(BLENDER_SCRIPT, out, probe, tmp_path)
     assert got["armatures"] == 1 and got["bones"] == JOINT_NAMES
     assert got["frame_range"] == [first, last]
     objects = got["objects"]
