@@ -174,9 +174,11 @@ def test_bad_outputs_are_one_line_errors_before_any_work(tmp_path, capsys):
     assert existing.read_text() == "keep"
 
 
-def test_blend_help_names_usd():
+def test_blend_help_names_usd(tmp_path):
+    # From outside the source tree: an installed (not editable) package must be the one
+    # imported, not the uncompiled sources under the working directory.
     proc = subprocess.run([sys.executable, "-m", "animuscle", "blend", "--help"], capture_output=True, text=True,
-                          check=False, env={**os.environ, "COLUMNS": "200"})
+                          check=False, cwd=tmp_path, env={**os.environ, "COLUMNS": "200"})
     assert proc.returncode == 0
     assert "OUT.usda|.usdc|.usdz|.usd|.npz" in proc.stdout and "SkelRoot per method" in proc.stdout
 
