@@ -6,6 +6,28 @@
 
 namespace animuscle {
 
+namespace {
+
+// Position, velocity and acceleration (each xy) of the point at `local` in a segment
+// turned by (c, s) = (cos, sin) of its angle, with angular velocity w and acceleration
+// al, whose frame origin is at o with velocity v and acceleration a:
+// r = R local, p = o + r, p' = v + w z × r, p'' = a + al z × r - w² r.
+inline void fixed_point(double c, double s, double w, double al, const double* local,
+                        const double* o, const double* v, const double* a, double* po,
+                        double* pv, double* pa) {
+    const double rx = c * local[0] - s * local[1];
+    const double ry = s * local[0] + c * local[1];
+    const double w2 = w * w;
+    po[0] = o[0] + rx;
+    po[1] = o[1] + ry;
+    pv[0] = v[0] - w * ry;
+    pv[1] = v[1] + w * rx;
+    pa[0] = a[0] - al * ry - w2 * rx;
+    pa[1] = a[1] + al * rx - w2 * ry;
+}
+
+}  // namespace
+
 PlanarForwardPass::PlanarForwardPass(const PlanarTree& tree) : tree_(tree) {
     // The angle map is sparse (a segment turns with the few coordinates above it), so
     // the loops below walk its non-zero entries only.
@@ -58,30 +80,13 @@ void PlanarForwardPass::run(std::int64_t m, const double* q, const double* qd,
                 a[2 * i + 1] = qddf[1];
                 continue;
             }
-            const double jx = t.joint[2 * i], jy = t.joint[2 * i + 1];
-            const double rx = c[p] * jx - s[p] * jy;
-            const double ry = s[p] * jx + c[p] * jy;
-            const double w2 = omega[p] * omega[p];
-            o[2 * i] = o[2 * p] + rx;
-            o[2 * i + 1] = o[2 * p + 1] + ry;
-            v[2 * i] = v[2 * p] - omega[p] * ry;
-            v[2 * i + 1] = v[2 * p + 1] + omega[p] * rx;
-            a[2 * i] = a[2 * p] - alpha[p] * ry - w2 * rx;
-            a[2 * i + 1] = a[2 * p + 1] + alpha[p] * rx - w2 * ry;
+            fixed_point(c[p], s[p], omega[p], alpha[p], t.joint + 2 * i, o + 2 * p, v + 2 * p,
+                        a + 2 * p, o + 2 * i, v + 2 * i, a + 2 * i);
         }
         // Centres of mass: points fixed in their own segments.
-        for (int i = 0; i < ns; ++i) {
-            const double lx = t.com[2 * i], ly = t.com[2 * i + 1];
-            const double rx = c[i] * lx - s[i] * ly;
-            const double ry = s[i] * lx + c[i] * ly;
-            const double w2 = omega[i] * omega[i];
-            co[2 * i] = o[2 * i] + rx;
-            co[2 * i + 1] = o[2 * i + 1] + ry;
-            cv[2 * i] = v[2 * i] - omega[i] * ry;
-            cv[2 * i + 1] = v[2 * i + 1] + omega[i] * rx;
-            ca[2 * i] = a[2 * i] - alpha[i] * ry - w2 * rx;
-            ca[2 * i + 1] = a[2 * i + 1] + alpha[i] * rx - w2 * ry;
-        }
+        for (int i = 0; i < ns; ++i)
+            fixed_point(c[i], s[i], omega[i], alpha[i], t.com + 2 * i, o + 2 * i, v + 2 * i,
+                        a + 2 * i, co + 2 * i, cv + 2 * i, ca + 2 * i);
     }
 }
 
