@@ -488,7 +488,7 @@ def cmd_blend(args) -> int:
     ``args.output`` by its extension: USD (:func:`exporters.usd.export_animations`, one
     SkelRoot per method, named by it) or NPZ (:func:`animuscle.blend.report.write_npz`)."""
     from .analysis import analyze_trial
-    from .blend import BlendError, compare_inbetween
+    from .blend import INBETWEEN_REPORT_METHODS, BlendError, compare_inbetween
     from .blend.report import (
         TRANSITION_REPORT_METHODS,
         parse_keys,
@@ -508,7 +508,7 @@ def cmd_blend(args) -> int:
     if len(analyses) == 1:
         if args.keys is None or args.window is not None:
             raise BlendError("in-betweening needs --keys every:N or --keys T1,T2,... (and no --window)")
-        methods = ("crossfade", "spline", "physical") if args.method == "all" else (args.method,)
+        methods = INBETWEEN_REPORT_METHODS if args.method == "all" else (args.method,)
         if "inertialize" in methods:
             raise BlendError("inertialize is a transition method: give two trials and --from/--to/--window")
         a = analyses[0]

@@ -292,17 +292,26 @@ SM_TRIALS = ["2014001/dynamic/2014001_C4_05.c3d", "2014004/dynamic/2014004_C4_02
 
 @pytest.mark.realdata
 @pytest.mark.parametrize("trial", SM_TRIALS)
-def test_spline_beats_crossfade_every_10_frames(data_dir, trial):
+def test_every_10_frames_against_the_frames_left_out(data_dir, trial):
+    """Spline beats crossfade; physical keeps the spline's joint RMSE within 10 % and 30 %
+    below crossfade's, and skates and sinks less than either (the issue's bounds, against
+    the recorded frames, trial by trial)."""
     from animuscle.analysis import analyze_trial
     from animuscle.trial import load_trial
 
     a = analyze_trial(load_trial(data_dir / "schreiber_moissenet_2019" / trial))
     report = compare_inbetween(a, keys_every(10, a.kin.q.shape[0]))
-    s, c = report["methods"]["spline"], report["methods"]["crossfade"]
+    s, c, p = (report["methods"][m] for m in ("spline", "crossfade", "physical"))
     assert s["joint_rmse_deg"] < c["joint_rmse_deg"]
     assert s["root_rmse_mm"] < c["root_rmse_mm"]
     assert s["rms_jerk"] < c["rms_jerk"]
     assert len(report["gaps"]) >= 5
+    assert p["joint_rmse_deg"] <= 1.1 * s["joint_rmse_deg"]
+    assert p["joint_rmse_deg"] <= 0.7 * c["joint_rmse_deg"]
+    assert p["foot_skate_mm"] <= min(s["foot_skate_mm"], c["foot_skate_mm"])
+    # Penetration: the bound, and no deeper than either method but for a hair (the kinematic
+    # ones often touch 0 exactly; physical grazes the floor by hundredths of a millimetre).
+    assert p["penetration_mm"] <= min(1.0, s["penetration_mm"] + 0.05, c["penetration_mm"] + 0.05)
     for m in (s, c):
         assert all(np.isfinite(v) for v in m.values())
 

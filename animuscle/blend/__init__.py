@@ -44,6 +44,7 @@ from .transition import (
 
 __all__ = [
     "INBETWEEN_METHODS",
+    "INBETWEEN_REPORT_METHODS",
     "METRICS",
     "TRANSITION_METHODS",
     "BlendError",
@@ -66,11 +67,15 @@ __all__ = [
 ]
 
 
-def compare_inbetween(analysis, keys, methods=tuple(INBETWEEN_METHODS), progress=None) -> dict:
+INBETWEEN_REPORT_METHODS = (*INBETWEEN_METHODS, "physical")
+
+
+def compare_inbetween(analysis, keys, methods=INBETWEEN_REPORT_METHODS, progress=None) -> dict:
     """Every method's in-betweening of an analysed trial and its metrics.
 
     analysis : :class:`animuscle.analysis.TrialAnalysis`; keys : frame indices into
-    ``analysis.kin.q``; methods : names from :data:`INBETWEEN_METHODS` and ``"physical"``
+    ``analysis.kin.q``; methods : names from :data:`INBETWEEN_REPORT_METHODS`, the
+    kinematic :data:`INBETWEEN_METHODS` and ``"physical"``
     (:func:`animuscle.blend.physical.physical`). Contacts are the trial's own (``analysis.phases.contact``) over the
     rebuilt frames, the floor the real trial's lowest foot point and each contact point's
     floor height its lowest in the real trial. Returns
@@ -81,6 +86,11 @@ def compare_inbetween(analysis, keys, methods=tuple(INBETWEEN_METHODS), progress
     rigid foot slide a little, see :func:`animuscle.blend.metrics.foot_skate`).
     progress : a wrapper of the loop over the methods (e.g. ``tqdm``), or None.
     """
+    methods = tuple(methods)
+    for name in methods:
+        if name not in INBETWEEN_REPORT_METHODS:
+            raise BlendError(f"unknown in-betweening method {name!r}; choose from "
+                             f"{', '.join(INBETWEEN_REPORT_METHODS)}")
     q_real = analysis.kin.q
     k = check_keys(keys, q_real.shape[0])
     rate = 1.0 / float(np.median(np.diff(analysis.kin.time)))

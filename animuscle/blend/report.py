@@ -7,7 +7,7 @@ import time
 import numpy as np
 
 from .errors import BlendError, KeyFrameError
-from .inbetween import INBETWEEN_METHODS, check_keys, keys_every
+from .inbetween import check_keys, keys_every
 from .metrics import contact_heights, estimate_floor, trajectory_metrics
 from .physical_transition import physical_transition
 from .transition import TRANSITION_METHODS, align, transition, transition_frames
@@ -104,5 +104,3 @@ def write_npz(report: dict, path, *, force: bool = False) -> None:
     with atomic_path(path, force=force) as tmp, open(tmp, "wb") as fh:
         np.savez(fh, **arrays)
 
-
-KNOWN_INBETWEEN = (*INBETWEEN_METHODS, "physical")
