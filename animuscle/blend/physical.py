@@ -115,9 +115,10 @@ class Weights:
 
 # In-betweening (chosen on the 24 S-M trials, keys every 10): the keys are real poses and
 # their slips small, so no squared slip term (it costs joint RMSE and torque rate for
-# little skate); the prior holds the joints near the spline (at 30 the skate is 1.6 mm
-# lower but the joint RMSE 40 % above the spline's); the jerk term keeps the joints' jerk
-# near twice the spline's (without it, nine times).
+# little skate); the prior holds the joints near the spline (at 40 the skate is 0.4 mm
+# lower but single trials' joint RMSE up to 14 % above the spline's; at 30, 0.8 mm lower
+# and 6 % above on the mean); the jerk term keeps the joints' jerk near twice the spline's
+# (without it, nine times).
 INBETWEEN_WEIGHTS = Weights()
 # A transition's warm start slides its stance foot by centimetres and dips its swing foot
 # into the floor: the squared slip, a firmer floor and ground reaction hold them (84
