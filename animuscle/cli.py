@@ -430,7 +430,6 @@ def _blend_outputs(args) -> tuple[list[Path], list[Path]]:
     from exporters.usd import SUFFIXES, ExportError
 
     paths, force = args.output, args.force
-
     npz, usd = [], []
     for path in paths:
         suffix = path.suffix.lower()
@@ -474,7 +473,8 @@ def _write_blend_usd(report, analyses, args, path) -> dict:
         codes = frames[0] + np.round(np.asarray(report["time"]) * rate).astype(np.int64)
         name = f"{Path(a.path).stem}_to_{Path(target.path).stem}"
         blend = {"kind": "transition", "from_s": args.t_from, "to_s": args.t_to,
-                 "window_s": args.window, "target": Path(target.path).name}
+                 "window_s": args.window, "target": Path(target.path).name,
+                 "b_shift_m": report["b_shift_m"]}  # where each method leaves B, to go on from
     metadata = {"source": Path(a.path).name, "mass_kg": float(target.mass),
                 "blend": {**blend, "gaps_s": np.asarray(report["gaps"], dtype=float).reshape(-1, 2)}}
     return export_animations(target.model, report["trajectories"], codes, path, name=name,
