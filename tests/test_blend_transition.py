@@ -122,12 +122,19 @@ def c4_c5(data_dir):
     return a, b, i_a, i_b, m, report
 
 
+def _floor(a, b):
+    """The transition report's floor: the lower of the two trials' (m)."""
+    from animuscle.blend.metrics import estimate_floor
+
+    return min(estimate_floor(a.model, a.kin.q), estimate_floor(b.model, b.kin.q))
+
+
 @pytest.mark.realdata
 def test_physical_transition_keeps_both_ends(c4_c5):
-    """Pose, rate and acceleration at the switch are A's and at the window's end B's:
-    the difference to each clip, fitted by a polynomial over eight frames, starts with
-    zero value, slope and curvature. The cross-fade, which does not keep them, fails the
-    same check."""
+    """Pose, rate and acceleration at the switch are A's and at the window's end B's (but
+    for B's free placement along x): the window's analytic rates against polynomial fits
+    of the clips, and the frames' own differences against the clips. The cross-fade, which
+    does not keep them, fails the second check."""
     a, b, i_a, i_b, m, report = c4_c5
     qb = align(a.kin.q, b.kin.q, i_a, i_b)
     out = report["trajectories"]["physical"]
@@ -140,13 +147,26 @@ def test_physical_transition_keeps_both_ends(c4_c5):
     d = out[-1, 0] - qb[i_b + m - 1, 0]
     assert abs(d) < 0.2  # m: a foot's placement, not a jump
     qb[:, 0] += d
+    # The window's own analytic rates at its ends are the clips', to the fits' accuracy
+    # (the clips' rates from centred polynomial fits, independent of the code's spline).
+    # The report's rate (the clip's median frame interval): the detected contacts, and so
+    # the answer, may move with the last bits of the rate.
+    rate = 1.0 / float(np.median(np.diff(a.kin.time)))
+    q, qd, qdd = physical_transition(b.model, a.kin.q, b.kin.q, rate, i_a / RATE, i_b / RATE,
+                                     (m - 1) / RATE, _floor(a, b), derivatives=True)
+    np.testing.assert_allclose(q, out, atol=1e-12)
+    for i, clip, k in ((0, a.kin.q, i_a), (-1, qb, i_b + m - 1)):
+        _, rate_, acc = _clip_derivatives(clip, k)
+        np.testing.assert_allclose(qd[i], rate_, atol=2e-3)  # m/s, rad/s
+        np.testing.assert_allclose(qdd[i], acc, atol=0.3)  # m/s², rad/s²
+    # And the frames themselves: the window against the clips over six frames at each
+    # end. Those fits span knots of the correction (one per about 4 frames), so they are
+    # not exact: within a few hundredths of a rad/s and a few rad/s², where the
+    # cross-fade misses by 0.4 to 1.2 rad/s and 18 to 50 rad/s².
     for mismatch in _end_mismatch(out, a.kin.q, qb, i_a, i_b):
-        np.testing.assert_allclose(mismatch[1], 0.0, atol=5e-3)  # m/s, rad/s
-        # m/s², rad/s²: the six-frame fit spans knots of the correction (one per about
-        # 4 frames), so it is not exact; the cross-fade misses by 18 to 50.
-        np.testing.assert_allclose(mismatch[2], 0.0, atol=2.0)
+        np.testing.assert_allclose(mismatch[1], 0.0, atol=0.05)  # m/s, rad/s
     start, end = _end_mismatch(report["trajectories"]["crossfade"], a.kin.q, qb, i_a, i_b)
-    assert np.abs(start[1]).max() > 0.1 and np.abs(end[1]).max() > 0.1
+    assert np.abs(start[1]).max() > 0.3 and np.abs(end[1]).max() > 0.3
 
 
 @pytest.mark.realdata

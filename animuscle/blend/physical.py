@@ -42,7 +42,9 @@ dimensionless (m g the body weight, f_s the frame rate):
 - a pull towards the warm start, prior · delta (m or rad), and smoothness, jerk · the
   joint angles' jerk (rad/s³: the change of their analytic acceleration per frame pair,
   times f_s), which the key velocity and acceleration functions would otherwise
-  raise (their third derivative jumps at the keys).
+  raise (their third derivative jumps at the keys);
+- with ``free_end_x`` (:func:`correct_gaps`), shift · the end's move along x (m), so that
+  B moves only as far as its feet need.
 
 The weights are a :class:`Weights`: :data:`INBETWEEN_WEIGHTS` by default,
 :data:`TRANSITION_WEIGHTS` for a transition's window.
@@ -111,6 +113,7 @@ class Weights:
     limit: float = 100.0
     prior: float = 60.0
     jerk: float = 3e-4
+    shift: float = 0.0
 
 
 # In-betweening (chosen on the 24 S-M trials, keys every 10): the keys are real poses and
@@ -121,9 +124,12 @@ class Weights:
 # (without it, nine times).
 INBETWEEN_WEIGHTS = Weights()
 # A transition's warm start slides its stance foot by centimetres and dips its swing foot
-# into the floor: the squared slip, a firmer floor and ground reaction hold them (84
-# C4<->C5 transitions of 12 subjects).
-TRANSITION_WEIGHTS = Weights(slip_sq=30000.0, floor=30000.0, force=100.0, prior=3.0, jerk=0.0)
+# into the floor: the squared slip, a firmer floor and ground reaction hold them, and the
+# shift term keeps B's placement to what the feet need (84 C4<->C5 transitions of 12
+# subjects: with it, mean skate 2.4 mm rather than 2.7, penetration at most 0.3 mm
+# rather than 0.7, residual force 0.26 % BW rather than 0.44).
+TRANSITION_WEIGHTS = Weights(slip_sq=30000.0, floor=30000.0, force=100.0, prior=3.0, jerk=0.0,
+                             shift=1000.0)
 
 
 def n_interior(frames: int) -> int:
@@ -289,8 +295,9 @@ def _support_distance(contact, heel, toe, cop_x) -> np.ndarray:
 
 def correct_gaps(model, warm, warm_d, warm_dd, gaps, contact, rate: float, floor: float,
                  max_nfev: int = 15, jacobian: str = "batched", free_end_x: bool = False,
-                 weights: Weights = INBETWEEN_WEIGHTS, x_scale="jac") -> np.ndarray:
-    """The warm start corrected over ``gaps`` (see the module docstring); returns (m, 9).
+                 weights: Weights = INBETWEEN_WEIGHTS, x_scale="jac", derivatives: bool = False):
+    """The warm start corrected over ``gaps`` (see the module docstring); returns q (m, 9),
+    or with ``derivatives`` (q, q', q''), the last two its analytic rates (per s, per s²).
 
     warm, warm_d, warm_dd : (m, 9) the warm start and its first two time derivatives
     (per s); gaps : (a, b) frame pairs into warm (those with b - a < MIN_GAP stay as they
@@ -316,7 +323,7 @@ def correct_gaps(model, warm, warm_d, warm_dd, gaps, contact, rate: float, floor
     weight = model.body_mass * model.gravity
     gaps = [(int(a), int(b)) for a, b in gaps if b - a >= MIN_GAP]
     if not gaps:
-        return warm.copy()
+        return (warm.copy(), warm_d.copy(), warm_dd.copy()) if derivatives else warm.copy()
     G = _correction_basis(m, gaps, rate)
     mask = np.ones((G.shape[2], 9))  # which coordinates each basis function may move
     if free_end_x:
@@ -367,6 +374,7 @@ def correct_gaps(model, warm, warm_d, warm_dd, gaps, contact, rate: float, floor
              * w.limit).reshape(size, -1),
             (delta * w.prior).reshape(size, -1),
             (np.diff(qdd[..., 3:], axis=1) * (rate * w.jerk)).reshape(size, -1),
+            delta[:, -1:, 0] * w.shift,
         ], axis=1)
 
     # The frames each residual row reads, in the order above (pairs f, f + 1; frames f, f).
@@ -374,8 +382,9 @@ def correct_gaps(model, warm, warm_d, warm_dd, gaps, contact, rate: float, floor
     blocks = [(pairs, 6), (pairs, 2), (frames, 6), (pairs, 2), (pairs, 2), (frames, 4),
               (frames, 1), (frames, 1), (frames, 2), (frames, 1), (frames, 6), (frames, 9),
               (pairs, 6)]
-    first = np.concatenate([np.repeat(f, k) for f, k in blocks])
-    second = first + np.concatenate([np.full(f.size * k, f is pairs, dtype=int) for f, k in blocks])
+    first = np.concatenate([np.repeat(f, k) for f, k in blocks] + [[m - 1]])  # and the shift
+    second = first + np.concatenate([np.full(f.size * k, f is pairs, dtype=int) for f, k in blocks]
+                                    + [[0]])
     rows, cols, group = _jacobian_structure(G, first, second)
     n_x = 9 * G.shape[2]
     n_groups = group.max() + 1
@@ -400,7 +409,10 @@ def correct_gaps(model, warm, warm_d, warm_dd, gaps, contact, rate: float, floor
         raise BlendError(f"jacobian must be 'batched' or 'scipy', got {jacobian!r}")
     sol = least_squares(lambda x: residuals(x[None])[0], np.zeros(n_x), method="trf",
                         x_scale=x_scale, max_nfev=max_nfev, tr_options={"maxiter": LSMR_ITERATIONS}, **options)
-    return warm + G[0] @ (sol.x.reshape(-1, 9) * mask)
+    c = sol.x.reshape(-1, 9) * mask
+    if derivatives:
+        return warm + G[0] @ c, warm_d + G[1] @ c, warm_dd + G[2] @ c
+    return warm + G[0] @ c
 
 
 def warm_start(q, keys, rate: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

@@ -47,6 +47,12 @@ from .transition import align, inertialize_with_derivatives, transition_frames
 
 __all__ = ["physical_transition", "transition_contacts"]
 
+# least_squares' x_scale and evaluation budget for the window (ours; 84 C4<->C5
+# transitions: 20 evaluations rather than 15 halve the worst skate, 59 -> 10 mm; x_scale
+# "jac" lets the large violations of the warm start pull the steps too far).
+X_SCALE = 0.01
+MAX_NFEV = 20
+
 
 def transition_contacts(model, qa, qb, warm, rate: float, t_from: float, t_to: float) -> np.ndarray:
     """(m, 2) bool [frame, side (right, left)]: the contacts over the warm start's frames.
@@ -68,7 +74,7 @@ def transition_contacts(model, qa, qb, warm, rate: float, t_from: float, t_to: f
 
 
 def physical_transition(model, qa, qb, rate: float, t_from: float, t_to: float, window: float,
-                        floor: float) -> np.ndarray:
+                        floor: float, derivatives: bool = False):
     """The window (m, 9) from clip A at t_from (s) into clip B at t_to (s), physically
     corrected (see the module docstring).
 
@@ -78,9 +84,11 @@ def physical_transition(model, qa, qb, rate: float, t_from: float, t_to: float, 
     frames; floor : the floor height (m, y up). Bad windows and times raise
     :class:`animuscle.blend.WindowError` and :class:`animuscle.blend.TransitionError`
     naming the clip. A need not continue through the window (as for ``inertialize``).
+    derivatives : also return the window's analytic rate and acceleration (per s, per s²).
     """
     warm, warm_d, warm_dd = inertialize_with_derivatives(qa, qb, rate, t_from, t_to, window)
     contact = transition_contacts(model, qa, qb, warm, rate, t_from, t_to)
     m = warm.shape[0]
     return correct_gaps(model, warm, warm_d, warm_dd, [(0, m - 1)], contact, rate, floor,
-                        free_end_x=True, weights=TRANSITION_WEIGHTS, x_scale=0.01)
+                        free_end_x=True, weights=TRANSITION_WEIGHTS, x_scale=X_SCALE,
+                        max_nfev=MAX_NFEV, derivatives=derivatives)
