@@ -132,16 +132,16 @@ TRANSITION_WEIGHTS = Weights(slip_sq=30000.0, floor=30000.0, force=100.0, prior=
                              shift=1000.0)
 
 
-def n_interior(frames: int) -> int:
-    """Interior functions of a gap of ``frames`` frame steps: N_FREE, or one per
-    FRAMES_PER_FUNCTION frames when that is more (a transition's window)."""
-    return max(N_FREE, round(frames / FRAMES_PER_FUNCTION))
+def n_interior(frames: int, per: int = FRAMES_PER_FUNCTION) -> int:
+    """Interior functions of a gap of ``frames`` frame steps: N_FREE, or one per ``per``
+    frames when that is more (a transition's window)."""
+    return max(N_FREE, round(frames / per))
 
 
-def _gap_basis(m: int) -> np.ndarray:
-    """(3, m, n_interior(m - 1)): the interior basis functions of a gap of m frames and
-    their first two derivatives per frame (all three vanish at both ends)."""
-    n_coef = n_interior(m - 1) + 6
+def _gap_basis(m: int, per: int = FRAMES_PER_FUNCTION) -> np.ndarray:
+    """(3, m, n_interior(m - 1, per)): the interior basis functions of a gap of m frames
+    and their first two derivatives per frame (all three vanish at both ends)."""
+    n_coef = n_interior(m - 1, per) + 6
     knots = clamped_uniform_knots(n_coef, DEGREE, 0.0, float(m - 1))
     span, vals = basis_functions(knots, DEGREE, np.arange(m, dtype=float), 2)
     out = np.zeros((3, m, n_coef))
@@ -207,11 +207,11 @@ def _l1(r, scale: float) -> np.ndarray:
     return np.sign(r) * scale * np.sqrt(2.0 * (np.sqrt(1.0 + (r / scale) ** 2) - 1.0))
 
 
-def _correction_basis(m: int, gaps, rate: float) -> np.ndarray:
+def _correction_basis(m: int, gaps, rate: float, per: int = FRAMES_PER_FUNCTION) -> np.ndarray:
     """(3, m, n_basis): the correction's basis functions over the m frames and their first
     two time derivatives (per s).
 
-    Per gap (a, b), n_interior(b - a) interior functions (:func:`_gap_basis`). Per key
+    Per gap (a, b), n_interior(b - a, per) interior functions (:func:`_gap_basis`). Per key
     shared by two gaps (not the first or last key), two more that change the key's
     velocity and acceleration, and with them both gaps': on the gap before, the quintic
     Hermite functions of unit slope and unit curvature at its end, on the gap after those
@@ -220,10 +220,10 @@ def _correction_basis(m: int, gaps, rate: float) -> np.ndarray:
     in frames (so the coefficients are in rad or m, like the interior ones).
     """
     shared = [k for k in range(1, len(gaps)) if gaps[k - 1][1] == gaps[k][0]]
-    start = np.cumsum([0] + [n_interior(b - a) for a, b in gaps])
+    start = np.cumsum([0] + [n_interior(b - a, per) for a, b in gaps])
     G = np.zeros((3, m, start[-1] + 2 * len(shared)))
     for g, (a, b) in enumerate(gaps):
-        G[:, a:b + 1, start[g]:start[g + 1]] = _gap_basis(b - a + 1)
+        G[:, a:b + 1, start[g]:start[g + 1]] = _gap_basis(b - a + 1, per)
     col = start[-1]
     for k in shared:
         (a, key), (_, b) = gaps[k - 1], gaps[k]
@@ -295,7 +295,8 @@ def _support_distance(contact, heel, toe, cop_x) -> np.ndarray:
 
 def correct_gaps(model, warm, warm_d, warm_dd, gaps, contact, rate: float, floor: float,
                  max_nfev: int = 15, jacobian: str = "batched", free_end_x: bool = False,
-                 weights: Weights = INBETWEEN_WEIGHTS, x_scale="jac", derivatives: bool = False):
+                 weights: Weights = INBETWEEN_WEIGHTS, x_scale="jac", derivatives: bool = False,
+                 frames_per_function: int = FRAMES_PER_FUNCTION):
     """The warm start corrected over ``gaps`` (see the module docstring); returns q (m, 9),
     or with ``derivatives`` (q, q', q''), the last two its analytic rates (per s, per s²).
 
@@ -309,7 +310,8 @@ def correct_gaps(model, warm, warm_d, warm_dd, gaps, contact, rate: float, floor
     coefficient (m); weights : the penalties' :class:`Weights`; x_scale : least_squares'
     (``"jac"``: by the Jacobian's column norms, with which the in-between converges within
     the evaluation budget; a transition passes 0.01 m or rad, which takes the large
-    violations of its warm start in smaller steps);
+    violations of its warm start in smaller steps); frames_per_function : a long gap's
+    frames per interior function (:func:`n_interior`);
     jacobian : "batched" (one call over all perturbed trajectories per Jacobian) or
     "scipy" (scipy's own sparse finite differences, one call per perturbation: the
     benchmark's peer: the same problem and steps, scipy's own column order).
@@ -324,7 +326,7 @@ def correct_gaps(model, warm, warm_d, warm_dd, gaps, contact, rate: float, floor
     gaps = [(int(a), int(b)) for a, b in gaps if b - a >= MIN_GAP]
     if not gaps:
         return (warm.copy(), warm_d.copy(), warm_dd.copy()) if derivatives else warm.copy()
-    G = _correction_basis(m, gaps, rate)
+    G = _correction_basis(m, gaps, rate, frames_per_function)
     mask = np.ones((G.shape[2], 9))  # which coordinates each basis function may move
     if free_end_x:
         G = np.concatenate([G, _smoothstep(m, rate)[..., None]], axis=2)
