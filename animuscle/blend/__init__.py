@@ -76,9 +76,10 @@ def compare_inbetween(analysis, keys, methods=INBETWEEN_REPORT_METHODS, progress
     analysis : :class:`animuscle.analysis.TrialAnalysis`; keys : frame indices into
     ``analysis.kin.q``; methods : names from :data:`INBETWEEN_REPORT_METHODS`, the
     kinematic :data:`INBETWEEN_METHODS` and ``"physical"``
-    (:func:`animuscle.blend.physical.physical`). Contacts are the trial's own (``analysis.phases.contact``) over the
-    rebuilt frames, the floor the real trial's lowest foot point and each contact point's
-    floor height its lowest in the real trial. Returns
+    (:func:`animuscle.blend.physical.physical`). The metrics' contacts are the trial's own
+    (``analysis.phases.contact``) over the rebuilt frames, the floor the real trial's
+    lowest foot point and each contact point's floor height its lowest in the real trial
+    (the physical method finds its contacts from the keys alone). Returns
     ``{"gaps": [[start_s, end_s], ...], "methods": {name: metrics}, "reference": metrics,
     "trajectories": {name: (m, 9) array}, "frames": (m,) indices, "time": (m,) s}``;
     ``reference`` holds the metrics of the real frames themselves (RMSEs and time None):

@@ -56,6 +56,7 @@ def transition_report(a, b, t_from: float, t_to: float, window: float,
     see :mod:`animuscle.blend.physical_transition`). progress : a wrapper
     of the loop over the methods (e.g. ``tqdm``), or None.
     """
+    methods = tuple(methods)
     rate = _rate(a)
     if abs(_rate(b) - rate) > 1e-6 * rate:
         raise BlendError(f"clips must share one rate: {a.path} at {rate:g} Hz, "
