@@ -5,7 +5,7 @@ The coordinates are the warm start w (the C2 spline through the keys,
 keys a < b a clamped B-spline of degree 5 (a quintic polynomial piece per knot span):
 
 - n_interior interior functions per gap and coordinate (N_FREE, or one per
-  FRAMES_PER_FUNCTION frames of a longer gap), those of a clamped uniform B-spline
+  SECONDS_PER_FUNCTION of a longer gap), those of a clamped uniform B-spline
   whose first three and last three coefficients are zero (they vanish with their first
   two derivatives at both keys);
 - at every key shared by two gaps, two functions that change the key's velocity and its
@@ -24,9 +24,10 @@ dimensionless (m g the body weight, f_s the frame rate):
   smooth sharing, on the contacts below), torque_rate · Δtau · f_s / (m g) per frame pair
   and effort · tau / (m g) per frame, and the total ground reaction's rate, torque_rate ·
   ΔF · f_s / (m g) (the whole body's, which the joint moments need not show);
-- no sliding: slip · l1(floor slip, :func:`animuscle.blend.metrics.floor_slip`, m) and
-  slip_sq · (floor slip) per frame pair at which a foot is in contact, where l1(r)² is
-  the pseudo-Huber function of scale SLIP_SCALE (:func:`_l1`): beyond SLIP_SCALE it grows
+- no sliding, with v the slip speed (m/s: the floor slip,
+  :func:`animuscle.blend.metrics.floor_slip`, per frame pair times f_s): slip · l1(v) and
+  slip_sq · v per frame pair at which a foot is in contact, where l1(v)² is the
+  pseudo-Huber function of scale SLIP_SCALE (:func:`_l1`): beyond SLIP_SCALE it grows
   like |slip|, as the skate metric sums it, so that the solver prefers a few slips (where
   the keys force one) to many small ones; the plain square (slip_sq) holds large slides
   (a transition's warm start), which the first weighs too lightly;
@@ -63,8 +64,10 @@ Contacts come from the keys (:func:`key_contacts`), never from the frames left o
 trial's event detector run on the warm start, and a foot in contact at both keys of a
 gap shorter than STEP_TIME stays in contact throughout (no step fits in it).
 
-The weights, N_FREE, FRAMES_PER_FUNCTION, SLIP_SCALE, STEP_TIME and the joint limits are
-our choices (module constants).
+Every residual is a rate (per s) or a value per frame, so that the weights mean the same
+at any frame rate (they were chosen at 100 Hz). The weights, N_FREE,
+SECONDS_PER_FUNCTION, SLIP_SCALE, STEP_TIME and the joint limits are our choices (module
+constants).
 """
 
 from __future__ import annotations
@@ -88,7 +91,7 @@ __all__ = ["INBETWEEN_WEIGHTS", "JOINT_LIMITS", "STEP_TIME", "TRANSITION_WEIGHTS
 
 DEGREE = 5
 N_FREE = 3  # interior functions per gap, at least
-FRAMES_PER_FUNCTION = 4  # and one per this many frames of a longer gap
+SECONDS_PER_FUNCTION = 0.04  # and one per this much of a longer gap
 MIN_GAP = 6  # frames: shorter gaps keep the spline (too few frames to correct)
 LSMR_ITERATIONS = 60  # per trust-region step: the steps need not be exact
 STEP_TIME = 0.3  # s: no step (lift-off, swing, strike) fits in a shorter gap
@@ -96,7 +99,7 @@ STEP_TIME = 0.3  # s: no step (lift-off, swing, strike) fits in a shorter gap
 # bounds around the normal adult ranges of motion (Soucie et al. 2011, Haemophilia 17:500):
 # the markers' zero for the ankle is the heel-to-toe line, a few degrees off anatomical.
 JOINT_LIMITS = np.radians([[-30.0, 125.0], [-10.0, 150.0], [-60.0, 40.0]])
-SLIP_SCALE = 1e-4  # m: slips beyond this are penalised like |slip| (see _l1)
+SLIP_SCALE = 0.01  # m/s: slip speeds beyond this are penalised like |speed| (see _l1)
 
 
 @dataclass(frozen=True)
@@ -105,7 +108,7 @@ class Weights:
 
     torque_rate: float = 0.6
     effort: float = 0.02
-    slip: float = 10000.0
+    slip: float = 100.0
     slip_sq: float = 0.0
     floor: float = 10000.0
     force: float = 10.0
@@ -128,17 +131,17 @@ INBETWEEN_WEIGHTS = Weights()
 # shift term keeps B's placement to what the feet need (84 C4<->C5 transitions of 12
 # subjects: with it, mean skate 2.4 mm rather than 2.7, penetration at most 0.3 mm
 # rather than 0.7, residual force 0.26 % BW rather than 0.44).
-TRANSITION_WEIGHTS = Weights(slip_sq=30000.0, floor=30000.0, force=100.0, prior=3.0, jerk=0.0,
+TRANSITION_WEIGHTS = Weights(slip_sq=300.0, floor=30000.0, force=100.0, prior=3.0, jerk=0.0,
                              shift=1000.0)
 
 
-def n_interior(frames: int, per: int = FRAMES_PER_FUNCTION) -> int:
+def n_interior(frames: int, per: int = 4) -> int:
     """Interior functions of a gap of ``frames`` frame steps: N_FREE, or one per ``per``
     frames when that is more (a transition's window)."""
     return max(N_FREE, round(frames / per))
 
 
-def _gap_basis(m: int, per: int = FRAMES_PER_FUNCTION) -> np.ndarray:
+def _gap_basis(m: int, per: int = 4) -> np.ndarray:
     """(3, m, n_interior(m - 1, per)): the interior basis functions of a gap of m frames
     and their first two derivatives per frame (all three vanish at both ends)."""
     n_coef = n_interior(m - 1, per) + 6
@@ -207,7 +210,7 @@ def _l1(r, scale: float) -> np.ndarray:
     return np.sign(r) * scale * np.sqrt(2.0 * (np.sqrt(1.0 + (r / scale) ** 2) - 1.0))
 
 
-def _correction_basis(m: int, gaps, rate: float, per: int = FRAMES_PER_FUNCTION) -> np.ndarray:
+def _correction_basis(m: int, gaps, rate: float, per: int = 4) -> np.ndarray:
     """(3, m, n_basis): the correction's basis functions over the m frames and their first
     two time derivatives (per s).
 
@@ -296,7 +299,7 @@ def _support_distance(contact, heel, toe, cop_x) -> np.ndarray:
 def correct_gaps(model, warm, warm_d, warm_dd, gaps, contact, rate: float, floor: float,
                  max_nfev: int = 15, jacobian: str = "batched", free_end_x: bool = False,
                  weights: Weights = INBETWEEN_WEIGHTS, x_scale="jac", derivatives: bool = False,
-                 frames_per_function: int = FRAMES_PER_FUNCTION):
+                 seconds_per_function: float = SECONDS_PER_FUNCTION):
     """The warm start corrected over ``gaps`` (see the module docstring); returns q (m, 9),
     or with ``derivatives`` (q, q', q''), the last two its analytic rates (per s, per s²).
 
@@ -310,8 +313,8 @@ def correct_gaps(model, warm, warm_d, warm_dd, gaps, contact, rate: float, floor
     coefficient (m); weights : the penalties' :class:`Weights`; x_scale : least_squares'
     (``"jac"``: by the Jacobian's column norms, with which the in-between converges within
     the evaluation budget; a transition passes 0.01 m or rad, which takes the large
-    violations of its warm start in smaller steps); frames_per_function : a long gap's
-    frames per interior function (:func:`n_interior`);
+    violations of its warm start in smaller steps); seconds_per_function : a long gap's
+    time per interior function (s; :func:`n_interior`);
     jacobian : "batched" (one call over all perturbed trajectories per Jacobian) or
     "scipy" (scipy's own sparse finite differences, one call per perturbation: the
     benchmark's peer: the same problem and steps, scipy's own column order).
@@ -326,7 +329,7 @@ def correct_gaps(model, warm, warm_d, warm_dd, gaps, contact, rate: float, floor
     gaps = [(int(a), int(b)) for a, b in gaps if b - a >= MIN_GAP]
     if not gaps:
         return (warm.copy(), warm_d.copy(), warm_dd.copy()) if derivatives else warm.copy()
-    G = _correction_basis(m, gaps, rate, frames_per_function)
+    G = _correction_basis(m, gaps, rate, max(1, round(seconds_per_function * rate)))
     mask = np.ones((G.shape[2], 9))  # which coordinates each basis function may move
     if free_end_x:
         G = np.concatenate([G, _smoothstep(m, rate)[..., None]], axis=2)
@@ -360,7 +363,7 @@ def correct_gaps(model, warm, warm_d, warm_dd, gaps, contact, rate: float, floor
         cone = np.abs(total[..., 0]) - FRICTION * total[..., 1]
         support = _support_distance(contact, heel, toe, grf.cop[..., 0])
         size = q.shape[0]
-        slip = floor_slip(model, q, floor, kin) * pair_contact
+        slip = floor_slip(model, q, floor, kin) * pair_contact * rate  # m/s
         return np.concatenate([
             (np.diff(tau, axis=1) * (rate * w.torque_rate)).reshape(size, -1),
             (np.diff(total, axis=1) * (rate * w.torque_rate)).reshape(size, -1),

@@ -47,11 +47,11 @@ from .transition import align, inertialize_with_derivatives, transition_frames
 
 __all__ = ["physical_transition", "transition_contacts"]
 
-# The window's correction and solve (ours, on 84 C4<->C5 transitions): one interior
-# function per 8 frames (per 4: mean skate 1.7 mm rather than 2.5 but 6.5 ms per frame
-# rather than 4); 20 evaluations (15: the worst skate 59 mm rather than 14); x_scale 0.01
+# The window's correction and solve (ours, on 84 C4<->C5 transitions at 100 Hz): one
+# interior function per 0.08 s (per 0.04 s: mean skate 1.7 mm rather than 2.5 but 6.5 ms
+# per frame rather than 4); 20 evaluations (15: the worst skate 59 mm rather than 14); x_scale 0.01
 # ("jac" lets the large violations of the warm start pull the steps too far).
-FRAMES_PER_FUNCTION = 8
+SECONDS_PER_FUNCTION = 0.08
 X_SCALE = 0.01
 MAX_NFEV = 20
 
@@ -94,4 +94,4 @@ def physical_transition(model, qa, qb, rate: float, t_from: float, t_to: float, 
     return correct_gaps(model, warm, warm_d, warm_dd, [(0, m - 1)], contact, rate, floor,
                         free_end_x=True, weights=TRANSITION_WEIGHTS, x_scale=X_SCALE,
                         max_nfev=MAX_NFEV, derivatives=derivatives,
-                        frames_per_function=FRAMES_PER_FUNCTION)
+                        seconds_per_function=SECONDS_PER_FUNCTION)
