@@ -129,8 +129,8 @@ INBETWEEN_WEIGHTS = Weights()
 # A transition's warm start slides its stance foot by centimetres and dips its swing foot
 # into the floor: the squared slip, a firmer floor and ground reaction hold them, and the
 # shift term keeps B's placement to what the feet need (84 C4<->C5 transitions of 12
-# subjects: with it, mean skate 2.4 mm rather than 2.7, penetration at most 0.3 mm
-# rather than 0.7, residual force 0.26 % BW rather than 0.44).
+# subjects, one function per 0.04 s: with it, mean skate 2.4 mm rather than 2.7,
+# penetration at most 0.3 mm rather than 0.7, residual force 0.26 % BW rather than 0.44).
 TRANSITION_WEIGHTS = Weights(slip_sq=300.0, floor=30000.0, force=100.0, prior=3.0, jerk=0.0,
                              shift=1000.0)
 
