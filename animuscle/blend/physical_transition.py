@@ -24,7 +24,8 @@ B's alignment are those of :mod:`animuscle.blend.transition`):
    penetration, implausible ground reactions and joint limits;
 4. B's placement is free along the walk (``free_end_x``): the window ends at B's pose
    moved by a distance d along x that the solver picks with the rest (a smoothstep in
-   pelvis x), and B continues from there, d further than the root alignment puts it.
+   pelvis x, weighed by ``shift``), and B continues from there, d further than the root
+   alignment puts it.
    Aligning the pelvis at the switch puts B's stance foot somewhere else than A's; with
    one foot on the ground through the window, the window's end would then drag it there.
    :func:`physical_transition` returns the window; d is its last pelvis x minus B's.
@@ -49,8 +50,9 @@ __all__ = ["physical_transition", "transition_contacts"]
 
 # The window's correction and solve (ours, on 84 C4<->C5 transitions at 100 Hz): one
 # interior function per 0.08 s (per 0.04 s: mean skate 1.7 mm rather than 2.5 but 6.5 ms
-# per frame rather than 4); 20 evaluations (15: the worst skate 59 mm rather than 14); x_scale 0.01
-# ("jac" lets the large violations of the warm start pull the steps too far).
+# per frame rather than 4); 20 evaluations (at one function per 0.04 s, 15 left the worst
+# skate at 59 mm rather than 10); x_scale 0.01 ("jac" lets the large violations of the
+# warm start pull the steps too far).
 SECONDS_PER_FUNCTION = 0.08
 X_SCALE = 0.01
 MAX_NFEV = 20
