@@ -8,6 +8,7 @@ reported as one line, ``animuscle: error: ...``, with exit status 2.
 from __future__ import annotations
 
 import argparse
+import itertools
 import json
 import sys
 import textwrap
@@ -231,7 +232,7 @@ def cmd_info(args) -> int:
             strikes = kin.time[phases.strikes[k]]
             gait[side] = {"strikes_s": strikes.round(3).tolist(),
                           "offs_s": kin.time[phases.offs[k]].round(3).tolist(),
-                          "cycles_s": [[round(a, 3), round(b, 3)] for a, b in zip(strikes[:-1], strikes[1:])]}
+                          "cycles_s": [[round(a, 3), round(b, 3)] for a, b in itertools.pairwise(strikes)]}
         info["gait"] = gait
     except AnimuscleError as exc:
         info["gait_error"] = str(exc)

@@ -90,7 +90,8 @@ def transition_report(a, b, t_from: float, t_to: float, window: float,
 
 def write_npz(report: dict, path, *, force: bool = False) -> None:
     """``time_s`` (m,), ``q_<method>`` (m, 9) per method (m, rad), ``gaps_s`` (g, 2) and,
-    for in-betweening, ``frames`` (m,) the trial's frame indices."""
+    for in-betweening, ``frames`` (m,) the rows of the trial's kinematics (``kin.q``; its
+    C3D frame numbers are ``kin.frames[frames]``)."""
     from ..output import atomic_path
 
     trajectories = report["trajectories"]
