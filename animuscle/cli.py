@@ -181,6 +181,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--from", dest="t_from", type=float, metavar="TA", help="time in A (s)")
     p.add_argument("--to", dest="t_to", type=float, metavar="TB", help="time in B (s)")
     p.add_argument("--window", type=float, metavar="SECONDS", help="transition window (s)")
+    p.add_argument("--belt-speed", default="auto", metavar="auto|M_PER_S",
+                   help="in-betweening on a treadmill: the belt's speed along the walk (m/s, "
+                        "negative when it carries the feet backwards); auto (default) reads it "
+                        "from the stance feet and takes 0 overground")
     p.add_argument("--method", choices=("physical", "spline", "crossfade", "inertialize", "all"),
                    default="all", help="in-betweening: physical, spline, crossfade; transition: "
                                        "physical, inertialize, crossfade (default all)")
@@ -456,6 +460,21 @@ def _blend_outputs(args) -> tuple[list[Path], list[Path]]:
     return npz, usd
 
 
+def _belt(text: str):
+    """``--belt-speed``: "auto" or a speed in m/s."""
+    from .blend import BlendError
+
+    if text.strip().lower() == "auto":
+        return "auto"
+    try:
+        v = float(text)
+    except ValueError:
+        raise BlendError(f"--belt-speed must be auto or a speed in m/s, got {text!r}") from None
+    if not np.isfinite(v):
+        raise BlendError(f"--belt-speed must be finite, got {text!r}")
+    return v
+
+
 def _write_blend_usd(report, analyses, args, path) -> dict:
     """Every method's trajectory as a SkelRoot of one stage (exporters.usd.export_animations):
     time code = the trial's frame (in-betweening) or A's (a transition, on A's clock);
@@ -499,6 +518,7 @@ def cmd_blend(args) -> int:
     from .trial import load_trial
 
     npz, usd = _blend_outputs(args)
+    belt = _belt(args.belt_speed)  # before any work, as the outputs
 
     def bar(methods):
         return _progress(methods, args, desc="blend", unit="method")
@@ -515,7 +535,7 @@ def cmd_blend(args) -> int:
         a = analyses[0]
         rate = 1.0 / float(np.median(np.diff(a.kin.time)))
         keys = parse_keys(args.keys, a.kin.q.shape[0], rate)
-        report = compare_inbetween(a, keys, methods, progress=bar)
+        report = compare_inbetween(a, keys, methods, progress=bar, belt=belt)
     elif len(analyses) == 2:
         if None in (args.t_from, args.t_to, args.window) or args.keys is not None:
             raise BlendError("a transition needs --from TA --to TB --window SECONDS (and no --keys)")
@@ -532,7 +552,7 @@ def cmd_blend(args) -> int:
     outputs = [str(p) for p in args.output]
     summary = {"gaps": report["gaps"], "methods": report["methods"], "output": outputs[0],
                "outputs": outputs}
-    for extra in ("reference", "b_shift_m"):
+    for extra in ("reference", "belt_mps", "b_shift_m"):
         if extra in report:
             summary[extra] = report[extra]
     if args.json:

@@ -493,6 +493,52 @@ def test_physical_keeps_keys_and_feet_on_the_floor(data_dir):
     assert report["reference"]["joint_rmse_deg"] is None
 
 
+@pytest.mark.realdata
+def test_a_treadmill_is_blended_in_the_belts_frame(data_dir):
+    """The recorded walk put on a treadmill (pelvis x - u t: the stance feet ride the belt
+    backwards at u): its belt is found, and every method's answer and metrics are the
+    overground ones with the pelvis carried by the belt (a frame moving at constant speed
+    changes neither the kinematic fits nor the dynamics)."""
+    import dataclasses
+
+    from animuscle.analysis import analyze_trial
+    from animuscle.blend.metrics import belt_speed, estimate_floor
+    from animuscle.trial import load_trial
+
+    a = analyze_trial(load_trial(data_dir / "schreiber_moissenet_2019" / SM_TRIALS[0]))
+    rate = 1.0 / float(np.median(np.diff(a.kin.time)))
+    u = 1.3  # m/s
+    q = a.kin.q.copy()
+    q[:, 0] -= u * (a.kin.time - a.kin.time[0])
+    treadmill = dataclasses.replace(a, kin=dataclasses.replace(a.kin, q=q))
+    floor = estimate_floor(a.model, a.kin.q)
+    assert belt_speed(a.model, a.kin.q, a.phases.contact, rate, floor) == 0.0
+    assert belt_speed(a.model, q, a.phases.contact, rate, floor) == pytest.approx(-u, abs=0.1)
+    keys = keys_every(10, q.shape[0])
+    ground = compare_inbetween(a, keys, belt=0.0)
+    belt = compare_inbetween(treadmill, keys, belt=-u)
+    assert belt["belt_mps"] == -u
+    t = a.kin.time[ground["frames"]] - a.kin.time[0]
+    for name, q_ground in ground["trajectories"].items():
+        expected = q_ground.copy()
+        expected[:, 0] -= u * t
+        np.testing.assert_allclose(belt["trajectories"][name], expected, atol=1e-5, err_msg=name)
+        for metric, value in ground["methods"][name].items():
+            if metric != "ms_per_frame" and value is not None:
+                assert belt["methods"][name][metric] == pytest.approx(value, rel=1e-3, abs=1e-6), \
+                    (name, metric)
+    # Without the belt the treadmill walk skates by the belt's travel every stance.
+    assert compare_inbetween(treadmill, keys, ("spline",), belt=0.0)["methods"]["spline"][
+        "foot_skate_mm"] > 10 * ground["methods"]["spline"]["foot_skate_mm"]
+    # Physical transitions do not handle belts yet: they say so, naming the clip.
+    from animuscle.blend.report import transition_report
+
+    with pytest.raises(BlendError, match="belt"):
+        transition_report(treadmill, a, 0.3, 0.3, 0.3, ("inertialize", "physical"))
+    assert set(transition_report(treadmill, a, 0.3, 0.3, 0.3, ("inertialize",))["methods"]) == {
+        "inertialize"}
+
+
 # ------------------------------------------------------------------ command
 
 def _sm(data_dir, name):
@@ -544,6 +590,7 @@ def test_blend_command_transition_and_bad_input(data_dir, tmp_path, capsys):
         ([a, "--keys", "0.1,90"], "outside the trial"),
         ([a, b, "--from", "0.8", "--to", "0.3", "--window", "0.3", "--method", "spline"],
          "in-betweening method"),
+        ([a, "--keys", "every:10", "--belt-speed", "fast"], "--belt-speed"),
     ):
         assert main(["blend", *argv, "-o", str(tmp_path / "x.npz")]) == 2
         err = capsys.readouterr().err

@@ -31,7 +31,13 @@ from .inbetween import (
     keys_every,
     spline,
 )
-from .metrics import METRICS, contact_heights, estimate_floor, trajectory_metrics
+from .metrics import (
+    METRICS,
+    belt_speed,
+    contact_heights,
+    estimate_floor,
+    trajectory_metrics,
+)
 from .physical import physical
 from .transition import (
     TRANSITION_METHODS,
@@ -70,7 +76,8 @@ __all__ = [
 INBETWEEN_REPORT_METHODS = (*INBETWEEN_METHODS, "physical")
 
 
-def compare_inbetween(analysis, keys, methods=INBETWEEN_REPORT_METHODS, progress=None) -> dict:
+def compare_inbetween(analysis, keys, methods=INBETWEEN_REPORT_METHODS, progress=None,
+                      belt="auto") -> dict:
     """Every method's in-betweening of an analysed trial and its metrics.
 
     analysis : :class:`animuscle.analysis.TrialAnalysis`; keys : frame indices into
@@ -86,6 +93,12 @@ def compare_inbetween(analysis, keys, methods=INBETWEEN_REPORT_METHODS, progress
     what the recorded motion scores, the yardstick for the others (marker kinematics of a
     rigid foot slide a little, see :func:`animuscle.blend.metrics.foot_skate`).
     progress : a wrapper of the loop over the methods (e.g. ``tqdm``), or None.
+    belt : the floor's speed along x (m/s), or ``"auto"`` (:func:`animuscle.blend.metrics.belt_speed`
+    of the recorded trial: 0 overground). On a treadmill every method and metric works in
+    the belt's frame, pelvis x - belt · t, where the stance foot stands still and the
+    dynamics are the same (a frame moving at constant speed); the trajectories come back
+    in the lab's (the kinematic methods are unchanged by it: they reproduce lines in t).
+    The report's ``belt_mps`` gives the speed used.
     """
     methods = tuple(methods)
     for name in methods:
@@ -101,10 +114,18 @@ def compare_inbetween(analysis, keys, methods=INBETWEEN_REPORT_METHODS, progress
     heights = contact_heights(analysis.model, q_real)
     contact = analysis.phases.contact[frames]
     t = analysis.kin.time
+    if belt == "auto":
+        belt = belt_speed(analysis.model, q_real, analysis.phases.contact, rate, floor)
+    belt = float(belt)
+    if not np.isfinite(belt):
+        raise BlendError(f"belt speed must be finite, got {belt}")
+    carried = np.zeros((t.size, 9))  # what the belt adds to pelvis x in the lab's frame
+    carried[:, 0] = belt * (t - t[0])
+    q_real = q_real - carried
     out = {"gaps": [[float(t[a]), float(t[b])] for a, b in itertools.pairwise(k) if b - a > 1],
            "methods": {}, "trajectories": {}, "frames": frames, "time": t[frames],
            "reference": trajectory_metrics(analysis.model, q_real[frames], rate, contact, floor,
-                                           heights=heights)}
+                                           heights=heights), "belt_mps": belt}
     for name in methods if progress is None else progress(methods):
         start = time.perf_counter()
         if name == "physical":
@@ -112,7 +133,7 @@ def compare_inbetween(analysis, keys, methods=INBETWEEN_REPORT_METHODS, progress
         else:
             q = inbetween(q_real, k, name)
         seconds = time.perf_counter() - start
-        out["trajectories"][name] = q
+        out["trajectories"][name] = q + carried[frames]
         out["methods"][name] = trajectory_metrics(analysis.model, q, rate, contact, floor,
                                                   q_real=q_real[frames], held_out=held_out,
                                                   seconds=seconds, heights=heights)

@@ -53,13 +53,16 @@ from ..skeleton.contact import (
 from ..skeleton.dynamics import Wrench
 from .errors import BlendError
 
-__all__ = ["FRICTION", "METRICS", "SKATE_MARGIN", "contact_heights", "estimate_floor", "floor_slip",
+__all__ = ["BELT_THRESHOLD", "FRICTION", "METRICS", "SKATE_MARGIN", "belt_speed", "contact_heights", "estimate_floor", "floor_slip",
            "foot_down", "foot_skate", "joint_rmse_deg", "penetration", "residual_force", "rms_jerk",
            "rms_torque_rate", "root_rmse_mm",
            "trajectory_metrics"]
 
 FRICTION = 0.8
 SKATE_MARGIN = 0.005  # m above a contact point's floor height that still counts as down
+# m/s: a stance foot's median speed above this is a treadmill belt's. Overground walks give
+# 0.03-0.06 m/s (the slips at strike and push-off); treadmills run at 0.5 m/s and more.
+BELT_THRESHOLD = 0.3
 METRICS = ("joint_rmse_deg", "root_rmse_mm", "foot_skate_mm", "penetration_mm", "rms_jerk",
            "rms_torque_rate", "residual_force_bw", "ms_per_frame")
 
@@ -125,6 +128,23 @@ def floor_slip(model, q, floor: float, kin=None) -> np.ndarray:
     si = kin.rotation[:, FOOT_SEGMENTS, 1, 0].reshape(lead + (2,))
     sin_step = c[..., :-1, :] * si[..., 1:, :] - si[..., :-1, :] * c[..., 1:, :]
     return np.diff(o[..., 0], axis=-2) - sin_step * (floor - o[..., :-1, :, 1])
+
+
+def belt_speed(model, q, contact, rate: float, floor: float) -> float:
+    """The floor's speed along x (m/s): the median speed of the feet's floor points over
+    the frame pairs at which they are in contact, when above BELT_THRESHOLD (a treadmill's
+    belt carries the stance foot along), else 0 (the floor stands still).
+
+    q : (n, 9) the recorded trial at ``rate`` Hz; contact : (n, 2) bool. A split belt
+    running at two speeds gets their mean.
+    """
+    contact = np.asarray(contact, dtype=bool)
+    pairs = contact[:-1] & contact[1:]
+    if not pairs.any():
+        return 0.0
+    speed = floor_slip(model, q, floor) * rate
+    v = float(np.median(speed[pairs]))
+    return v if abs(v) > BELT_THRESHOLD else 0.0
 
 
 def foot_down(model, q, heights, margin: float = SKATE_MARGIN) -> np.ndarray:

@@ -8,7 +8,7 @@ import numpy as np
 
 from .errors import BlendError, KeyFrameError
 from .inbetween import check_keys, keys_every
-from .metrics import contact_heights, estimate_floor, trajectory_metrics
+from .metrics import belt_speed, contact_heights, estimate_floor, trajectory_metrics
 from .physical_transition import physical_transition
 from .transition import TRANSITION_METHODS, align, transition, transition_frames
 
@@ -69,6 +69,13 @@ def transition_report(a, b, t_from: float, t_to: float, window: float,
     _, i_b, m = transition_frames(a.kin.q.shape[0], b.kin.q.shape[0], rate, t_from, t_to, window,
                                   need_a="crossfade" in methods)
     floor = min(estimate_floor(a.model, a.kin.q), estimate_floor(b.model, b.kin.q))
+    if "physical" in methods:
+        for clip in (a, b):
+            v = belt_speed(clip.model, clip.kin.q, clip.phases.contact, rate, floor)
+            if v:
+                raise BlendError(f"{clip.path}: its stance feet ride a belt at {v:.2f} m/s; physical "
+                                 f"transitions assume a floor that stands still (in-betweening "
+                                 f"handles treadmills; crossfade and inertialize work)")
     heights = contact_heights(b.model, b.kin.q)
     contact = b.phases.contact[i_b:i_b + m]
     out = {"gaps": [[float(t_from), float(t_from + (m - 1) / rate)]], "methods": {},
