@@ -53,10 +53,9 @@ from ..skeleton.contact import (
 from ..skeleton.dynamics import Wrench
 from .errors import BlendError
 
-__all__ = ["BELT_THRESHOLD", "FRICTION", "METRICS", "SKATE_MARGIN", "belt_speed", "contact_heights", "estimate_floor", "floor_slip",
-           "foot_down", "foot_skate", "joint_rmse_deg", "penetration", "residual_force", "rms_jerk",
-           "rms_torque_rate", "root_rmse_mm",
-           "trajectory_metrics"]
+__all__ = ["BELT_THRESHOLD", "FRICTION", "METRICS", "SKATE_MARGIN", "belt_speed", "contact_heights",
+           "estimate_floor", "floor_slip", "foot_down", "foot_skate", "joint_rmse_deg", "penetration",
+           "residual_force", "rms_jerk", "rms_torque_rate", "root_rmse_mm", "trajectory_metrics"]
 
 FRICTION = 0.8
 SKATE_MARGIN = 0.005  # m above a contact point's floor height that still counts as down
@@ -131,9 +130,10 @@ def floor_slip(model, q, floor: float, kin=None) -> np.ndarray:
 
 
 def belt_speed(model, q, contact, rate: float, floor: float) -> float:
-    """The floor's speed along x (m/s): the median speed of the feet's floor points over
-    the frame pairs at which they are in contact, when above BELT_THRESHOLD (a treadmill's
-    belt carries the stance foot along), else 0 (the floor stands still).
+    """The floor's velocity along x (m/s, signed): the median velocity of the feet's floor
+    points (:func:`floor_slip` times the rate) over the frame pairs at which they are in
+    contact, when its size is above BELT_THRESHOLD (a treadmill's belt carries the stance
+    foot along), else 0 (the floor stands still).
 
     q : (n, 9) the recorded trial at ``rate`` Hz; contact : (n, 2) bool. A split belt
     running at two speeds gets their mean.
