@@ -482,7 +482,7 @@ def _write_blend_usd(report, analyses, args, path) -> dict:
     from exporters.usd import export_animations
 
     a = analyses[0]
-    rate = 1.0 / float(np.median(np.diff(a.kin.time)))
+    rate = a.kin.rate
     frames = np.asarray(a.kin.frames)
     target = analyses[-1]
     if "frames" in report:
@@ -533,7 +533,7 @@ def cmd_blend(args) -> int:
         if "inertialize" in methods:
             raise BlendError("inertialize is a transition method: give two trials and --from/--to/--window")
         a = analyses[0]
-        rate = 1.0 / float(np.median(np.diff(a.kin.time)))
+        rate = a.kin.rate
         keys = parse_keys(args.keys, a.kin.q.shape[0], rate)
         report = compare_inbetween(a, keys, methods, progress=bar, belt=belt)
     elif len(analyses) == 2:

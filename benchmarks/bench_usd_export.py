@@ -30,7 +30,7 @@ def long_walk(seconds: float):
 
     a = analyze_trial(load_trial(demo_clip_path()))
     kin = a.kin
-    rate = 1.0 / float(np.median(np.diff(kin.time)))
+    rate = kin.rate
     n = round(seconds * rate)
     reps = -(-n // kin.q.shape[0])
     travel = kin.q[-1, 0] - kin.q[0, 0] + (kin.q[-1, 0] - kin.q[-2, 0])

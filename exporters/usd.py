@@ -332,7 +332,7 @@ def export_usd(analysis, path, *, up_axis: str = "Z", meters_per_unit: float = 1
         raise FrameRangeError(f"{Path(analysis.path).name}: {exc}") from None
     q = kin.q[mask]
     codes = np.asarray(kin.frames)[mask].astype(float)
-    rate = _rate(kin.time)
+    rate = float(round(kin.rate, 6)) if len(kin.time) > 1 else 100.0  # a single frame: any rate
 
     stage = _new_stage(Path(analysis.path).stem, up_axis, meters_per_unit, rate, codes, {
         "source": Path(analysis.path).name, "version": __version__, "rate_hz": rate,
@@ -384,12 +384,6 @@ def _stage_axes(up_axis: str, meters_per_unit: float) -> tuple[np.ndarray, float
     if not (np.isfinite(meters_per_unit) and meters_per_unit > 0):
         raise ExportError(f"meters per unit must be positive, got {meters_per_unit!r}")
     return m, 1.0 / meters_per_unit
-
-
-def _rate(time) -> float:
-    """Frames per second of a (n,) s time axis (100 for a single frame)."""
-    rate = 1.0 / float(np.median(np.diff(time))) if len(time) > 1 else 100.0
-    return float(round(rate, 6))
 
 
 def _new_stage(name: str, up_axis: str, meters_per_unit: float, rate: float, codes,

@@ -107,7 +107,7 @@ def compare_inbetween(analysis, keys, methods=INBETWEEN_REPORT_METHODS, progress
                              f"{', '.join(INBETWEEN_REPORT_METHODS)}")
     q_real = analysis.kin.q
     k = check_keys(keys, q_real.shape[0])
-    rate = 1.0 / float(np.median(np.diff(analysis.kin.time)))
+    rate = analysis.kin.rate
     frames = np.arange(k[0], k[-1] + 1)
     held_out = ~np.isin(frames, k)
     floor = estimate_floor(analysis.model, q_real)

@@ -20,10 +20,6 @@ TRANSITION_REPORT_METHODS = (*TRANSITION_METHODS, "physical")
 (:func:`animuscle.blend.physical_transition.physical_transition`)."""
 
 
-def _rate(analysis) -> float:
-    return 1.0 / float(np.median(np.diff(analysis.kin.time)))
-
-
 def parse_keys(spec: str, n_frames: int, rate: float) -> np.ndarray:
     """``every:N`` (every N frames, and the last) or ``T1,T2,...`` (times in s) as frames."""
     spec = spec.strip()
@@ -57,10 +53,10 @@ def transition_report(a, b, t_from: float, t_to: float, window: float,
     of the loop over the methods (e.g. ``tqdm``), or None.
     """
     methods = tuple(methods)
-    rate = _rate(a)
-    if abs(_rate(b) - rate) > 1e-6 * rate:
+    rate = a.kin.rate
+    if abs(b.kin.rate - rate) > 1e-6 * rate:
         raise BlendError(f"clips must share one rate: {a.path} at {rate:g} Hz, "
-                         f"{b.path} at {_rate(b):g} Hz")
+                         f"{b.path} at {b.kin.rate:g} Hz")
     for name in methods:
         if name not in TRANSITION_REPORT_METHODS:
             raise BlendError(f"unknown transition method {name!r}; choose from "

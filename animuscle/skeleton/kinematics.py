@@ -332,6 +332,11 @@ class Kinematics:
     frames: np.ndarray
     points: SagittalPoints
 
+    @property
+    def rate(self) -> float:
+        """Frames per second (Hz): one over the median frame interval of ``time``."""
+        return 1.0 / float(np.median(np.diff(self.time)))
+
 
 def kinematics(trial, cutoff: float = 6.0, table: str = DEFAULT_TABLE) -> Kinematics:
     """q, q̇, q̈ of the sagittal model for every usable frame of a trial."""
