@@ -99,7 +99,9 @@ def test_physical_transition_bad_input(n_a, n_b, kwargs, error, match):
 
 
 def test_report_methods_name_every_transition():
-    assert set(TRANSITION_REPORT_METHODS) == set(TRANSITION_METHODS) | {"physical"}
+    # The transition methods, spelled out: the constants must not drift from them.
+    assert set(TRANSITION_METHODS) == {"crossfade", "inertialize"}
+    assert set(TRANSITION_REPORT_METHODS) == {"crossfade", "inertialize", "physical"}
 
 
 # ------------------------------------------------------------------ real data
