@@ -337,8 +337,8 @@ def test_key_functions_are_the_piecewise_quintic_with_those_key_derivatives():
     gaps = list(itertools.pairwise(keys))
     G = _correction_basis(31, gaps, RATE)
     interior = sum(n_interior(b - a) for a, b in gaps)
-    assert G.shape == (3, 31, interior + 4)
-    coef = np.zeros(G.shape[2])
+    assert all(g.shape == (31, interior + 4) for g in G)
+    coef = np.zeros(interior + 4)
     u, w = np.array([0.3, -0.2]), np.array([0.5, 0.8])
     coef[interior:] = np.ravel(np.stack([u, w], 1))
     F = np.array([(22 - 0) / 2, (30 - 10) / 2])  # the mean of each key's two gaps, frames
@@ -378,14 +378,15 @@ def test_jacobian_groups_share_no_residual_and_miss_no_dependency():
     first = np.r_[np.repeat(pairs, 2), frames]
     second = np.r_[np.repeat(pairs, 2) + 1, frames]
     rows, cols, group = _jacobian_structure(G, first, second)
-    touches = (np.abs(G) > 0).any(0)
-    expected = {(r, 9 * j + i) for r in range(first.size) for j in range(G.shape[2])
+    touches = (np.abs([g.toarray() for g in G]) > 0).any(0)
+    n_basis = touches.shape[1]
+    expected = {(r, 9 * j + i) for r in range(first.size) for j in range(n_basis)
                 if touches[first[r], j] or touches[second[r], j] for i in range(9)}
     assert set(zip(rows.tolist(), cols.tolist())) == expected
     seen = {}
     for r, c in zip(rows, cols):
         assert seen.setdefault((r, group[c]), c) == c, f"row {r} reads two columns of group {group[c]}"
-    assert group.max() + 1 < 9 * G.shape[2] / 2  # the colouring does share
+    assert group.max() + 1 < 9 * n_basis / 2  # the colouring does share
 
 
 def test_slip_penalty_grows_like_its_absolute_value():

@@ -94,6 +94,9 @@ N_FREE = 3  # interior functions per gap, at least
 SECONDS_PER_FUNCTION = 0.04  # and one per this much of a longer gap
 MIN_GAP = 6  # frames: shorter gaps keep the spline (too few frames to correct)
 LSMR_ITERATIONS = 60  # per trust-region step: the steps need not be exact
+# Frames per batched residual call (trajectories x frames): bounds the Jacobian's memory
+# (about 4 kB a frame) on long clips; a 100 Hz walk of a few seconds takes one call.
+BATCH_FRAMES = 100_000
 STEP_TIME = 0.3  # s: no step (lift-off, swing, strike) fits in a shorter gap
 # Hip, knee, ankle (rad, our sign conventions: flexion and dorsiflexion positive), generous
 # bounds around the normal adult ranges of motion (Soucie et al. 2011, Haemophilia 17:500):
@@ -210,9 +213,11 @@ def _l1(r, scale: float) -> np.ndarray:
     return np.sign(r) * scale * np.sqrt(2.0 * (np.sqrt(1.0 + (r / scale) ** 2) - 1.0))
 
 
-def _correction_basis(m: int, gaps, rate: float, per: int = 4) -> np.ndarray:
-    """(3, m, n_basis): the correction's basis functions over the m frames and their first
-    two time derivatives (per s).
+def _correction_basis(m: int, gaps, rate: float, per: int = 4) -> tuple:
+    """(G, G', G''): the correction's basis functions over the m frames and their first two
+    time derivatives (per s), each a sparse (m, n_basis) CSR matrix with the same pattern
+    (a function is non-zero only over its gap or the two gaps of its key, so memory and
+    products grow linearly with the trial's length).
 
     Per gap (a, b), n_interior(b - a, per) interior functions (:func:`_gap_basis`). Per key
     shared by two gaps (not the first or last key), two more that change the key's
@@ -222,23 +227,40 @@ def _correction_basis(m: int, gaps, rate: float, per: int = 4) -> np.ndarray:
     frame and its acceleration by 1 / F² per frame², F the mean of the two gaps' lengths
     in frames (so the coefficients are in rad or m, like the interior ones).
     """
+    from scipy.sparse import coo_matrix
+
     shared = [k for k in range(1, len(gaps)) if gaps[k - 1][1] == gaps[k][0]]
     start = np.cumsum([0] + [n_interior(b - a, per) for a, b in gaps])
-    G = np.zeros((3, m, start[-1] + 2 * len(shared)))
+    n_basis = start[-1] + 2 * len(shared)
+    rows, cols, vals = [], [], []
+
+    def put(frame0, col0, block):  # block (3, frames, columns) at (frame0, col0)
+        f, c = np.nonzero((block != 0).any(0))
+        rows.append(frame0 + f)
+        cols.append(col0 + c)
+        vals.append(block[:, f, c])
+
     for g, (a, b) in enumerate(gaps):
-        G[:, a:b + 1, start[g]:start[g + 1]] = _gap_basis(b - a + 1, per)
+        put(a, start[g], _gap_basis(b - a + 1, per))
     col = start[-1]
     for k in shared:
         (a, key), (_, b) = gaps[k - 1], gaps[k]
         f = 0.5 * (b - a)
         before, after = _hermite_basis(key - a + 1), _hermite_basis(b - key + 1)
-        for d in range(2):  # slope, then curvature
-            G[:, a:key + 1, col + d] = before[..., 2 + d] * ((key - a) / f) ** (d + 1)
-            G[:, key:b + 1, col + d] = after[..., d] * ((b - key) / f) ** (d + 1)
+        # The key's own frame comes from the gap after: both sides agree there (C2).
+        for part, frame0, frames in ((before[:, :-1, 2:], a, key - a), (after[..., :2], key, b - key)):
+            put(frame0, col, part * (frames / f) ** np.arange(1.0, 3.0))
         col += 2
-    G[1] *= rate
-    G[2] *= rate**2
-    return G
+    rows, cols, vals = np.concatenate(rows), np.concatenate(cols), np.concatenate(vals, axis=1)
+    return tuple(coo_matrix((vals[d] * rate**d, (rows, cols)), shape=(m, n_basis)).tocsr()
+                 for d in range(3))
+
+
+def _expand(G_d, c) -> np.ndarray:
+    """(B, m, 9) = G_d @ c for each of the B coefficient sets c (B, n_basis, 9)."""
+    B, n_basis, _ = c.shape
+    out = G_d @ c.transpose(1, 0, 2).reshape(n_basis, -1)
+    return out.reshape(-1, B, 9).transpose(1, 0, 2)
 
 
 def _smoothstep(m: int, rate: float) -> np.ndarray:
@@ -255,7 +277,7 @@ def _smoothstep(m: int, rate: float) -> np.ndarray:
 def _jacobian_structure(G, first, second) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The Jacobian's non-zeros (rows, cols) and each column's perturbation group.
 
-    G : (3, m, n_basis) the basis; first, second : (n_rows,) the two frames each residual
+    G : the basis (:func:`_correction_basis`); first, second : (n_rows,) the two frames each residual
     row reads (equal for one-frame rows). The parameters x are the coefficients c
     (n_basis, 9) raveled. Row r reads column (j, i) when basis function j or its
     derivatives are non-zero at either of r's frames. Columns that share no row go in one
@@ -263,11 +285,11 @@ def _jacobian_structure(G, first, second) -> tuple[np.ndarray, np.ndarray, np.nd
     """
     from scipy.sparse import csr_matrix
 
-    touches = (np.abs(G) > 0).any(0)  # (m, n_basis)
+    touches = abs(G[0]) + abs(G[1]) + abs(G[2])  # (m, n_basis), non-zero where any is
     m, n_basis = touches.shape
     reads = csr_matrix((np.ones(2 * first.size), (np.tile(np.arange(first.size), 2),
                                                     np.r_[first, second])), shape=(first.size, m))
-    S = (reads @ csr_matrix(touches.astype(float))).tocsr()
+    S = (reads @ (touches > 0).astype(float)).tocsr()
     S.data[:] = 1.0
     conflict = (S.T @ S).tolil()
     colour = np.full(n_basis, -1)
@@ -320,7 +342,7 @@ def correct_gaps(model, warm, warm_d, warm_dd, gaps, contact, rate: float, floor
     benchmark's peer: the same problem and steps, scipy's own column order).
     """
     from scipy.optimize import least_squares
-    from scipy.sparse import csr_matrix
+    from scipy.sparse import csr_matrix, hstack
 
     from ..skeleton.contact import foot_points, predict_ground_reactions
 
@@ -330,10 +352,12 @@ def correct_gaps(model, warm, warm_d, warm_dd, gaps, contact, rate: float, floor
     if not gaps:
         return (warm.copy(), warm_d.copy(), warm_dd.copy()) if derivatives else warm.copy()
     G = _correction_basis(m, gaps, rate, max(1, round(seconds_per_function * rate)))
-    mask = np.ones((G.shape[2], 9))  # which coordinates each basis function may move
     if free_end_x:
-        G = np.concatenate([G, _smoothstep(m, rate)[..., None]], axis=2)
-        mask = np.vstack([mask, np.eye(9)[:1]])
+        G = tuple(hstack([g, csr_matrix(s[:, None])]).tocsr() for g, s in zip(G, _smoothstep(m, rate)))
+    n_basis = G[0].shape[1]
+    mask = np.ones((n_basis, 9))  # which coordinates each basis function may move
+    if free_end_x:
+        mask[-1] = np.eye(9)[0]
     phases = _phases(contact)
     pair_contact = contact[:-1] & contact[1:]
     in_contact = contact.any(1)
@@ -343,8 +367,8 @@ def correct_gaps(model, warm, warm_d, warm_dd, gaps, contact, rate: float, floor
     def residuals(x):
         """(B, n_res) residuals of B parameter vectors x (B, n_x) in one batched pass."""
         c = x.reshape(x.shape[0], -1, 9) * mask
-        delta = G[0] @ c  # (B, m, 9)
-        q, qd, qdd = warm + delta, warm_d + G[1] @ c, warm_dd + G[2] @ c
+        delta = _expand(G[0], c)  # (B, m, 9)
+        q, qd, qdd = warm + delta, warm_d + _expand(G[1], c), warm_dd + _expand(G[2], c)
         def flat(a):  # (B, m, ...) -> (B m, ...): every frame of the batch in one call
             return a.reshape((-1,) + a.shape[2:])
 
@@ -391,7 +415,7 @@ def correct_gaps(model, warm, warm_d, warm_dd, gaps, contact, rate: float, floor
     second = first + np.concatenate([np.full(f.size * k, f is pairs, dtype=int) for f, k in blocks]
                                     + [[0]])
     rows, cols, group = _jacobian_structure(G, first, second)
-    n_x = 9 * G.shape[2]
+    n_x = 9 * n_basis
     n_groups = group.max() + 1
     step = 1e-6
 
@@ -400,7 +424,8 @@ def correct_gaps(model, warm, warm_d, warm_dd, gaps, contact, rate: float, floor
         row reads two columns of one group (the sparsity)."""
         trial = np.repeat(x[None], n_groups + 1, axis=0)
         trial[group + 1, np.arange(n_x)] += step
-        r = residuals(trial)
+        per_call = max(1, BATCH_FRAMES // m)
+        r = np.concatenate([residuals(trial[i:i + per_call]) for i in range(0, n_groups + 1, per_call)])
         vals = (r[group[cols] + 1, rows] - r[0, rows]) / step
         keep = vals != 0.0  # most rows are inactive (clipped penalties, swing feet): cheaper LSMR
         return csr_matrix((vals[keep], (rows[keep], cols[keep])), shape=(first.size, n_x))
