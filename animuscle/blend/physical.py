@@ -57,7 +57,8 @@ functions that no residual reads together are perturbed at once (a greedy colour
 :func:`_jacobian_structure`: the most interior functions of a gap, plus 4, groups per
 coordinate however many gaps there are), and all the perturbed trajectories and the
 unperturbed one go through the residuals (and the C++ kinematics and inverse dynamics)
-in one batched call per Jacobian. The trust-region steps are solved by LSMR, held to
+in one batched call per Jacobian (or a few of at most BATCH_FRAMES frames each, on a long
+clip). The basis is sparse, so time and memory grow linearly with the clip. The trust-region steps are solved by LSMR, held to
 LSMR_ITERATIONS, on the Jacobian without its exact zeros (inactive penalties).
 
 Contacts come from the keys (:func:`key_contacts`), never from the frames left out: the
