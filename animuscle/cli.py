@@ -42,6 +42,9 @@ examples:
   animuscle blend walk.c3d --keys every:10 -o inbetween.usdc -o inbetween.npz
       keep every 10th frame, rebuild the rest by crossfade, spline and physical, and score
       each against the frames left out (and the recorded frames themselves)
+  animuscle blend walk.c3d --keys every:20 -o inbetween.png
+      the figure: every method's joint angles beside the recorded ones, how high each foot
+      stands and how far it slides over each stance
   animuscle blend walk.c3d --keys 0.2,0.5,0.9,1.3 --method physical -o keys.usda --json
       keys at these times (s), the physical in-between only, metrics as JSON
   animuscle blend slow.c3d fast.c3d --from 0.8 --to 0.3 --window 0.4 -o slow_to_fast.usdc
@@ -172,8 +175,10 @@ def build_parser() -> argparse.ArgumentParser:
                                    "<method>_hat, ..., so that an importer keeps the methods apart "
                                    "(Blender: one armature and action per method); time code = "
                                    "the trial's frame (a transition: A's), timeCodesPerSecond = "
-                                   "capture rate; or NPZ, every method's trajectories. Give -o "
-                                   "twice for both. Unreal: --meters-per-unit 0.01.", 80, break_on_hyphens=False),
+                                   "capture rate; NPZ, every method's trajectories; or PNG, a "
+                                   "figure of them (angles, foot height, slide). Give -o "
+                                   "more than once for several. Unreal: --meters-per-unit 0.01.",
+                                   80, break_on_hyphens=False),
                        epilog=BLEND_EXAMPLES, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("trials", type=Path, nargs="+", metavar="TRIAL.c3d", help="one trial, or A and B")
     p.add_argument("--keys", metavar="every:N|T1,T2,...",
@@ -189,9 +194,9 @@ def build_parser() -> argparse.ArgumentParser:
                    default="all", help="in-betweening: physical, spline, crossfade; transition: "
                                        "physical, inertialize, crossfade (default all)")
     p.add_argument("-o", "--output", type=Path, required=True, action="append",
-                   metavar="OUT.usda|.usdc|.usdz|.usd|.npz",
+                   metavar="OUT.usda|.usdc|.usdz|.usd|.npz|.png",
                    help="output file, the format by extension: USD (skeleton animation of every "
-                        "method) or NPZ (trajectories); repeat -o for several")
+                        "method), NPZ (trajectories) or PNG (a figure); repeat -o for several")
     _usd_options(p)
     p.add_argument("--force", action="store_true", help="replace existing outputs")
     _model_options(p)
@@ -429,23 +434,23 @@ def cmd_sit_to_stand(args) -> int:
     return 0
 
 
-def _blend_outputs(args) -> tuple[list[Path], list[Path]]:
-    """The NPZ and the USD outputs of ``blend`` (and the stage unit), checked before any work."""
+def _blend_outputs(args) -> tuple[list[Path], list[Path], list[Path]]:
+    """The NPZ, USD and PNG outputs of ``blend`` (and the stage unit), checked before any work."""
     # the edge: animuscle's modules never import exporters
     from exporters.usd import SUFFIXES, ExportError
 
     paths, force = args.output, args.force
-    npz, usd = [], []
+    npz, usd, png = [], [], []
     for path in paths:
         suffix = path.suffix.lower()
-        if suffix not in (".npz", *SUFFIXES):
-            raise OutputError(f"{path}: blend writes NPZ or USD; unknown extension "
-                              f"{path.suffix or '(none)'!r}, use .npz or one of {', '.join(SUFFIXES)}")
+        if suffix not in (".npz", ".png", *SUFFIXES):
+            raise OutputError(f"{path}: blend writes NPZ, PNG or USD; unknown extension "
+                              f"{path.suffix or '(none)'!r}, use .npz, .png or one of {', '.join(SUFFIXES)}")
         if path.exists() and not force:
             raise OutputError(f"{path}: exists; use --force to replace it")
         if not path.parent.is_dir():
             raise OutputError(f"{path.parent}: output folder does not exist")
-        (npz if suffix == ".npz" else usd).append(path)
+        {".npz": npz, ".png": png}.get(suffix, usd).append(path)
     resolved = [p.resolve() for p in paths]
     for k, path in enumerate(resolved):
         if path in resolved[:k]:
@@ -457,7 +462,7 @@ def _blend_outputs(args) -> tuple[list[Path], list[Path]]:
             raise AnimuscleError(f"USD output needs usd-core: pip install usd-core ({exc})") from None
         if not (np.isfinite(args.meters_per_unit) and args.meters_per_unit > 0):
             raise ExportError(f"{usd[0]}: --meters-per-unit must be positive, got {args.meters_per_unit:g}")
-    return npz, usd
+    return npz, usd, png
 
 
 def _belt(text: str):
@@ -506,9 +511,11 @@ def _write_blend_usd(report, analyses, args, path) -> dict:
 def cmd_blend(args) -> int:
     """In-betweening or a transition by every method asked; writes each output in
     ``args.output`` by its extension: USD (:func:`exporters.usd.export_animations`, one
-    SkelRoot per method, named by it) or NPZ (:func:`animuscle.blend.report.write_npz`)."""
+    SkelRoot per method, named by it), NPZ (:func:`animuscle.blend.report.write_npz`) or
+    PNG (:func:`animuscle.blend.plot.plot_blend`)."""
     from .analysis import analyze_trial
     from .blend import INBETWEEN_REPORT_METHODS, BlendError, compare_inbetween
+    from .blend.plot import plot_blend
     from .blend.report import (
         TRANSITION_REPORT_METHODS,
         parse_keys,
@@ -517,7 +524,7 @@ def cmd_blend(args) -> int:
     )
     from .trial import load_trial
 
-    npz, usd = _blend_outputs(args)
+    npz, usd, png = _blend_outputs(args)
     belt = _belt(args.belt_speed)  # before any work, as the outputs
 
     def bar(methods):
@@ -549,6 +556,13 @@ def cmd_blend(args) -> int:
     for path in npz:
         write_npz(report, path, force=args.force)
     usd_summaries = [_write_blend_usd(report, analyses, args, path) for path in usd]
+    if len(analyses) == 1:
+        title = f"{Path(analyses[0].path).name}: keys {args.keys}"
+    else:
+        title = (f"{Path(analyses[0].path).name} at {args.t_from:g} s into "
+                 f"{Path(analyses[1].path).name} at {args.t_to:g} s, window {args.window:g} s")
+    for path in png:
+        plot_blend(analyses[-1].model, report, path, title=title, force=args.force)
     outputs = [str(p) for p in args.output]
     summary = {"gaps": report["gaps"], "methods": report["methods"], "output": outputs[0],
                "outputs": outputs}
@@ -563,7 +577,7 @@ def cmd_blend(args) -> int:
             rows["(recorded)"] = report["reference"]
         for name, m in rows.items():
             print(f"{name:12s} " + "  ".join(f"{k} {v:.3g}" for k, v in m.items() if v is not None))
-        for path in npz:
+        for path in (*npz, *png):
             print(f"wrote {path}")
         for info in usd_summaries:
             print(f"wrote {info['path']}: {len(info['skeletons'])} skeleton(s) "

@@ -553,10 +553,13 @@ def test_blend_command_inbetween_json(data_dir, tmp_path, capsys):
 
     from animuscle.cli import main
 
-    out = tmp_path / "b.npz"
+    out, figure = tmp_path / "b.npz", tmp_path / "b.png"
     assert main(["blend", _sm(data_dir, "2014001_C4_05.c3d"), "--keys", "every:10",
-                 "--method", "spline", "-o", str(out), "--json"]) == 0
+                 "--method", "spline", "-o", str(out), "-o", str(figure), "--json"]) == 0
     report = json.loads(capsys.readouterr().out)
+    from matplotlib.image import imread
+
+    assert imread(figure).shape[0] > 500  # a PNG, read back
     assert set(report["methods"]) == {"spline"}
     assert report["reference"]["penetration_mm"] == 0.0  # the recorded frames' own metrics
     assert set(report["methods"]["spline"]) == {
@@ -567,6 +570,46 @@ def test_blend_command_inbetween_json(data_dir, tmp_path, capsys):
     # An existing output is only replaced with --force.
     assert main(["blend", _sm(data_dir, "2014001_C4_05.c3d"), "--keys", "every:10",
                  "--method", "spline", "-o", str(out)]) == 2
+
+
+@pytest.mark.realdata
+def test_blend_figure_draws_the_angles_and_the_slides_the_metrics_count(data_dir):
+    """Each method's curves are its joint angles (deg) and, at the end of every stance,
+    its slide equals that stance's foot_skate; the keys are marked."""
+    import matplotlib.pyplot as plt
+
+    from animuscle.analysis import analyze_trial
+    from animuscle.blend import compare_inbetween, keys_every
+    from animuscle.blend.metrics import _stances, foot_skate
+    from animuscle.blend.plot import blend_figure
+    from animuscle.trial import load_trial
+
+    a = analyze_trial(load_trial(_sm(data_dir, "2014001_C4_05.c3d")))
+    keys = keys_every(10, a.kin.q.shape[0])
+    report = compare_inbetween(a, keys, ("crossfade", "spline"))
+    fig = blend_figure(a.model, report)
+    axes = np.array(fig.axes[:10]).reshape(5, 2)
+    curves = {"recorded": report["recorded"], **report["trajectories"]}
+    for k in range(2):
+        for j in range(3):
+            lines = [ln for ln in axes[j, k].get_lines() if ln.get_label().split(" ")[0] in curves]
+            assert len(lines) == len(curves)
+            for line in lines:
+                q = curves[line.get_label().split(" ")[0]]
+                np.testing.assert_allclose(line.get_ydata(), np.degrees(q[:, 3 + 3 * k + j]))
+    stances = list(_stances(report["contact"]))
+    for line in (ln for ln in axes[4, 0].get_lines() + axes[4, 1].get_lines()
+                 if ln.get_label().split(" ")[0] in curves):
+        name = line.get_label().split(" ")[0]
+        k = 0 if line.axes is axes[4, 0] else 1
+        skate = foot_skate(a.model, curves[name], report["contact"], report["floor_m"],
+                           report["heights_m"])
+        ends = [1e3 * skate[i] for i, (side, _, _) in enumerate(stances) if side == k]
+        drawn = [line.get_ydata()[stop - 1] for side, _, stop in stances if side == k]
+        np.testing.assert_allclose(drawn, ends, atol=1e-9)
+    key_lines = [ln for ln in axes[0, 0].get_lines() if ln.get_linestyle() == ":"]
+    np.testing.assert_allclose(sorted(ln.get_xdata()[0] for ln in key_lines), a.kin.time[keys])
+    plt.close(fig)
 
 
 @pytest.mark.realdata

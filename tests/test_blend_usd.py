@@ -160,7 +160,7 @@ def test_bad_outputs_are_one_line_errors_before_any_work(tmp_path, capsys):
     existing = tmp_path / "old.usda"
     existing.write_text("keep")
     t = str(tmp_path)
-    for extra, needle in ((["-o", f"{t}/out.fbx"], "out.fbx: blend writes NPZ or USD"),
+    for extra, needle in ((["-o", f"{t}/out.fbx"], "out.fbx: blend writes NPZ, PNG or USD"),
                           (["-o", f"{t}/out"], "unknown extension '(none)'"),
                           (["-o", str(existing)], "old.usda: exists; use --force"),
                           (["-o", f"{t}/a.usda", "-o", f"{t}/a.usda"], "a.usda: given twice"),

@@ -88,7 +88,10 @@ def compare_inbetween(analysis, keys, methods=INBETWEEN_REPORT_METHODS, progress
     lowest foot point and each contact point's floor height its lowest in the real trial
     (the physical method finds its contacts from the keys alone). Returns
     ``{"gaps": [[start_s, end_s], ...], "methods": {name: metrics}, "reference": metrics,
-    "trajectories": {name: (m, 9) array}, "frames": (m,) indices, "time": (m,) s}``;
+    "trajectories": {name: (m, 9) array}, "frames": (m,) indices, "time": (m,) s,
+    "keys": key frame indices, "recorded": (m, 9) the real frames, "contact": (m, 2) bool,
+    "floor_m": float, "heights_m": (2, 2)}`` (the last three what the metrics were scored on,
+    for :func:`animuscle.blend.plot.blend_figure`);
     ``reference`` holds the metrics of the real frames themselves (RMSEs and time None):
     what the recorded motion scores, the yardstick for the others (marker kinematics of a
     rigid foot slide a little, see :func:`animuscle.blend.metrics.foot_skate`).
@@ -125,7 +128,9 @@ def compare_inbetween(analysis, keys, methods=INBETWEEN_REPORT_METHODS, progress
     out = {"gaps": [[float(t[a]), float(t[b])] for a, b in itertools.pairwise(k) if b - a > 1],
            "methods": {}, "trajectories": {}, "frames": frames, "time": t[frames],
            "reference": trajectory_metrics(analysis.model, q_real[frames], rate, contact, floor,
-                                           heights=heights), "belt_mps": belt}
+                                           heights=heights), "belt_mps": belt,
+           "keys": k, "recorded": analysis.kin.q[frames], "contact": contact, "floor_m": floor,
+           "heights_m": heights}
     for name in methods if progress is None else progress(methods):
         start = time.perf_counter()
         if name == "physical":

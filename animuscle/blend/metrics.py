@@ -54,8 +54,9 @@ from ..skeleton.dynamics import Wrench
 from .errors import BlendError
 
 __all__ = ["BELT_THRESHOLD", "FRICTION", "METRICS", "SKATE_MARGIN", "belt_speed", "contact_heights",
-           "estimate_floor", "floor_slip", "foot_down", "foot_skate", "joint_rmse_deg", "penetration",
-           "residual_force", "rms_jerk", "rms_torque_rate", "root_rmse_mm", "trajectory_metrics"]
+           "estimate_floor", "floor_slip", "foot_down", "foot_height", "foot_skate",
+           "joint_rmse_deg", "penetration", "residual_force", "rms_jerk", "rms_torque_rate",
+           "root_rmse_mm", "stance_slip", "trajectory_metrics"]
 
 FRICTION = 0.8
 SKATE_MARGIN = 0.005  # m above a contact point's floor height that still counts as down
@@ -147,25 +148,42 @@ def belt_speed(model, q, contact, rate: float, floor: float) -> float:
     return v if abs(v) > BELT_THRESHOLD else 0.0
 
 
-def foot_down(model, q, heights, margin: float = SKATE_MARGIN) -> np.ndarray:
-    """(n, 2) bool: the foot's heel or toe point lies within ``margin`` of its floor height."""
+def foot_height(model, q, heights) -> np.ndarray:
+    """(n, 2) m: how high each foot stands, the lower of its heel's and its toe's height
+    above that point's floor height (``heights``, :func:`contact_heights`): 0 where the
+    foot rests as in the recording, negative where it sinks lower."""
     h = _lowest_points(model, np.asarray(q, dtype=np.float64))[..., 1] - np.asarray(heights)
-    return (h <= margin).any(-1)
+    return h.min(-1)
+
+
+def foot_down(model, q, heights, margin: float = SKATE_MARGIN) -> np.ndarray:
+    """(n, 2) bool: the foot's heel or toe point lies within ``margin`` of its floor height
+    (:func:`foot_height` at most ``margin``)."""
+    return foot_height(model, q, heights) <= margin
+
+
+def stance_slip(model, q, contact, floor: float, heights=None,
+                margin: float = SKATE_MARGIN) -> np.ndarray:
+    """(n - 1, 2) m: what the skate metric counts of each frame pair f, f + 1 per foot:
+    |:func:`floor_slip`| where the pair lies in one of the foot's stances and the foot is
+    down at f (:func:`foot_down`; ``heights`` the contact points' floor heights,
+    :func:`contact_heights`, default those of q itself), else 0."""
+    q = np.asarray(q, dtype=np.float64)
+    heights = contact_heights(model, q) if heights is None else heights
+    slip = np.abs(floor_slip(model, q, floor)) * foot_down(model, q, heights, margin)[:-1]
+    counted = np.zeros_like(slip, dtype=bool)
+    for k, start, stop in _stances(np.asarray(contact, dtype=bool)):
+        counted[start:stop - 1, k] = True
+    return np.where(counted, slip, 0.0)
 
 
 def foot_skate(model, q, contact, floor: float, heights=None,
                margin: float = SKATE_MARGIN) -> np.ndarray:
-    """How far (m) each stance's foot slides on the floor, one entry per stance.
-
-    The sum of |:func:`floor_slip`| over the stance's frame pairs f, f + 1 at which the foot
-    is down at f (:func:`foot_down`; ``heights`` the contact points' floor heights,
-    :func:`contact_heights`, default those of q itself).
-    """
-    q = np.asarray(q, dtype=np.float64)
-    heights = contact_heights(model, q) if heights is None else heights
-    slip = np.abs(floor_slip(model, q, floor)) * foot_down(model, q, heights, margin)[:-1]
-    stances = _stances(np.asarray(contact, dtype=bool))
-    return np.array([slip[start:stop - 1, k].sum() for k, start, stop in stances])
+    """How far (m) each stance's foot slides on the floor, one entry per stance: the sum
+    of :func:`stance_slip` over the stance's frame pairs."""
+    slip = stance_slip(model, q, contact, floor, heights, margin)
+    return np.array([slip[start:stop - 1, k].sum()
+                     for k, start, stop in _stances(np.asarray(contact, dtype=bool))])
 
 
 def penetration(model, q, floor: float) -> float:

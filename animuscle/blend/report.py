@@ -46,7 +46,9 @@ def transition_report(a, b, t_from: float, t_to: float, window: float,
     that floor and finds its own contacts from the clips and its warm start
     (:func:`animuscle.blend.physical_transition.transition_contacts`), not from these.
     Returns ``{"gaps": [[start_s, end_s]], "methods": {name: metrics}, "trajectories":
-    {name: (m, 9) array}, "time": (m,) s, "b_shift_m": {name: m}}`` (times on A's clock;
+    {name: (m, 9) array}, "time": (m,) s, "b_shift_m": {name: m}, "contact": (m, 2) bool,
+    "floor_m": float, "heights_m": (2, 2)}`` (times on A's clock; the last three what the
+    metrics were scored on, for :func:`animuscle.blend.plot.blend_figure`;
     ``b_shift_m`` how much further along x than the root alignment the method leaves B, to
     continue it from: 0 but for ``physical``, which places B where its stance foot fits,
     see :mod:`animuscle.blend.physical_transition`). progress : a wrapper
@@ -75,7 +77,8 @@ def transition_report(a, b, t_from: float, t_to: float, window: float,
     heights = contact_heights(b.model, b.kin.q)
     contact = b.phases.contact[i_b:i_b + m]
     out = {"gaps": [[float(t_from), float(t_from + (m - 1) / rate)]], "methods": {},
-           "trajectories": {}, "time": float(t_from) + np.arange(m) / rate, "b_shift_m": {}}
+           "trajectories": {}, "time": float(t_from) + np.arange(m) / rate, "b_shift_m": {},
+           "contact": contact, "floor_m": floor, "heights_m": heights}
     b_end = align(a.kin.q, b.kin.q, round(t_from * rate), i_b)[i_b + m - 1]
     for name in methods if progress is None else progress(methods):
         start = time.perf_counter()
