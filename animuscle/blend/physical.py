@@ -276,7 +276,8 @@ def _smoothstep(m: int, rate: float) -> np.ndarray:
 
 
 def _jacobian_structure(G, first, second) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """The Jacobian's non-zeros (rows, cols) and each column's perturbation group.
+    """The Jacobian's non-zeros (rows, cols; sorted by row) and each column's perturbation
+    group, as int32 (a long clip's Jacobian has tens of millions of them).
 
     G : the basis (:func:`_correction_basis`); first, second : (n_rows,) the two frames each residual
     row reads (equal for one-frame rows). The parameters x are the coefficients c
@@ -297,10 +298,10 @@ def _jacobian_structure(G, first, second) -> tuple[np.ndarray, np.ndarray, np.nd
     for j in range(n_basis):
         used = {colour[i] for i in conflict.rows[j] if colour[i] >= 0}
         colour[j] = next(c for c in itertools.count() if c not in used)
-    rows_b, cols_b = S.nonzero()
-    rows = np.repeat(rows_b, 9)
-    cols = (cols_b[:, None] * 9 + np.arange(9)).ravel()
-    group = (colour[:, None] * 9 + np.arange(9)).ravel()
+    rows_b, cols_b = S.nonzero()  # row by row (CSR order)
+    rows = np.repeat(rows_b, 9).astype(np.int32)
+    cols = (cols_b[:, None] * 9 + np.arange(9)).ravel().astype(np.int32)
+    group = (colour[:, None] * 9 + np.arange(9)).ravel().astype(np.int32)
     return rows, cols, group
 
 
@@ -416,6 +417,7 @@ def correct_gaps(model, warm, warm_d, warm_dd, gaps, contact, rate: float, floor
     second = first + np.concatenate([np.full(f.size * k, f is pairs, dtype=int) for f, k in blocks]
                                     + [[0]])
     rows, cols, group = _jacobian_structure(G, first, second)
+    read = (group[cols] + 1).astype(np.int64) * first.size + rows  # each value's place in r
     n_x = 9 * n_basis
     n_groups = group.max() + 1
     step = 1e-6
@@ -427,9 +429,10 @@ def correct_gaps(model, warm, warm_d, warm_dd, gaps, contact, rate: float, floor
         trial[group + 1, np.arange(n_x)] += step
         per_call = max(1, BATCH_FRAMES // m)
         r = np.concatenate([residuals(trial[i:i + per_call]) for i in range(0, n_groups + 1, per_call)])
-        vals = (r[group[cols] + 1, rows] - r[0, rows]) / step
+        vals = (r.ravel()[read] - r[0, rows]) / step
         keep = vals != 0.0  # most rows are inactive (clipped penalties, swing feet): cheaper LSMR
-        return csr_matrix((vals[keep], (rows[keep], cols[keep])), shape=(first.size, n_x))
+        indptr = np.r_[0, np.cumsum(np.bincount(rows[keep], minlength=first.size))]
+        return csr_matrix((vals[keep], cols[keep], indptr), shape=(first.size, n_x))
 
     if jacobian == "batched":
         options = {"jac": batched_jacobian}
