@@ -50,6 +50,9 @@ examples:
   animuscle blend slow.c3d fast.c3d --from 0.8 --to 0.3 --window 0.4 -o slow_to_fast.usdc
       from slow.c3d at 0.8 s into fast.c3d at 0.3 s over 0.4 s by crossfade, inertialize and
       physical (which also picks where B lands along the walk: b_shift_m in --json)
+  animuscle blend slow.c3d fast.c3d --from 1.03 --to auto --window 0.4 -o slow_to_fast.png
+      into fast.c3d at the frame whose pose and velocity best match slow.c3d's at 1.03 s
+      (to_s in --json); the figure shows every method's angles, foot height and slide
 """
 
 
@@ -184,7 +187,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--keys", metavar="every:N|T1,T2,...",
                    help="key frames: every N frames, or times in seconds (in-betweening)")
     p.add_argument("--from", dest="t_from", type=float, metavar="TA", help="time in A (s)")
-    p.add_argument("--to", dest="t_to", type=float, metavar="TB", help="time in B (s)")
+    p.add_argument("--to", dest="t_to", metavar="TB|auto",
+                   help="time in B (s), or auto: B's frame whose pose and velocity best match "
+                        "A's at TA (motion matching; the time chosen is reported as to_s)")
     p.add_argument("--window", type=float, metavar="SECONDS", help="transition window (s)")
     p.add_argument("--belt-speed", default="auto", metavar="auto|M_PER_S",
                    help="in-betweening on a treadmill: the belt's speed along the walk (m/s, "
@@ -480,6 +485,19 @@ def _belt(text: str):
     return v
 
 
+def _transition_target(text: str, a, b, t_from: float, window: float) -> float:
+    """``--to``: a time in B (s), or "auto" (:func:`animuscle.blend.transition.matching_time`)."""
+    from .blend import BlendError
+    from .blend.transition import matching_time
+
+    if text.strip().lower() == "auto":
+        return matching_time(a.kin.q, b.kin.q, a.kin.rate, t_from, window)
+    try:
+        return float(text)
+    except ValueError:
+        raise BlendError(f"--to must be a time in seconds or auto, got {text!r}") from None
+
+
 def _write_blend_usd(report, analyses, args, path) -> dict:
     """Every method's trajectory as a SkelRoot of one stage (exporters.usd.export_animations):
     time code = the trial's frame (in-betweening) or A's (a transition, on A's clock);
@@ -546,6 +564,7 @@ def cmd_blend(args) -> int:
     elif len(analyses) == 2:
         if None in (args.t_from, args.t_to, args.window) or args.keys is not None:
             raise BlendError("a transition needs --from TA --to TB --window SECONDS (and no --keys)")
+        args.t_to = _transition_target(args.t_to, *analyses, args.t_from, args.window)
         methods = TRANSITION_REPORT_METHODS if args.method == "all" else (args.method,)
         if args.method == "spline":
             raise BlendError("spline is an in-betweening method: give one trial and --keys")
@@ -569,6 +588,8 @@ def cmd_blend(args) -> int:
     for extra in ("reference", "belt_mps", "b_shift_m"):
         if extra in report:
             summary[extra] = report[extra]
+    if len(analyses) == 2:
+        summary["to_s"] = args.t_to
     if args.json:
         print(json.dumps(summary))
     elif not args.quiet:

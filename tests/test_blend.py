@@ -155,6 +155,22 @@ def test_crossfade_transition_endpoints_and_same_clip_identity():
     np.testing.assert_allclose(inertialize(qa, qa, RATE, 0.2, 0.2, 0.5), qa[20:71], atol=1e-12)
 
 
+def test_matching_time_finds_the_same_motion_in_b():
+    """B a clip of A starting k frames later: the match for A at any time is that time
+    minus k / rate, exactly (zero distance there, and a non-periodic motion)."""
+    from animuscle.blend.transition import matching_time
+
+    t = np.arange(150) / RATE
+    phases = np.linspace(0.0, 3.0, 9)
+    qa = np.sin(2 * np.pi * 0.9 * t[:, None] + phases) + 0.3 * t[:, None] ** 2
+    k = 23
+    qb = qa[k:].copy()
+    qb[:, 0] += 5.0  # B elsewhere along the walk: pelvis x is not matched
+    for t_from in (0.4, 0.61, 1.0):
+        assert matching_time(qa, qb, RATE, t_from, 0.3) == pytest.approx(t_from - k / RATE)
+    assert matching_time(qa, qa, RATE, 0.5, 0.3) == pytest.approx(0.5)
+
+
 @pytest.mark.parametrize("kwargs, error, match", [
     ({"t_from": 0.1, "t_to": 0.1, "window": 1.5}, WindowError, "longer than clip"),
     ({"t_from": 0.1, "t_to": 0.1, "window": 0.0}, WindowError, "positive"),
@@ -448,6 +464,43 @@ def test_in_flight_the_correction_takes_the_body_towards_free_fall(model):
     assert np.abs(external_force(out)).mean() < 0.5 * weight
 
 
+def test_a_foot_in_contact_is_held_on_the_floor(model):
+    """Standing on both feet while the warm start rises 3 cm and comes down again over a
+    second (the feet float): with the lift penalty (the transitions' weight) the feet come back to
+    within LIFT_MARGIN (and a hair) of their floor heights; without it (the in-between's
+    weights, whose prior holds the warm start) they stay up."""
+    from dataclasses import replace
+
+    from animuscle.blend.metrics import contact_heights, foot_height
+    from animuscle.blend.physical import (
+        INBETWEEN_WEIGHTS,
+        LIFT_MARGIN,
+        TRANSITION_WEIGHTS,
+        correct_gaps,
+    )
+
+    n = 101
+    s = np.arange(n) / (n - 1)
+    bump = 0.03 * (16 * s**2 * (1 - s) ** 2)  # 0 with its slope at both ends, 3 cm between
+    rest = _standing(n)
+    heights = contact_heights(model, rest)
+    warm = rest.copy()
+    warm[:, 1] += bump
+    d, dd = np.zeros((n, 9)), np.zeros((n, 9))
+    d[:, 1] = np.gradient(warm[:, 1], 1 / RATE)
+    dd[:, 1] = np.gradient(d[:, 1], 1 / RATE)
+    contact = np.ones((n, 2), dtype=bool)
+    floor = float(heights.min())
+    kw = dict(heights=heights, free_end_x=False, x_scale=0.01, max_nfev=30)
+    free = correct_gaps(model, warm, d, dd, [(0, n - 1)], contact, RATE, floor,
+                        weights=INBETWEEN_WEIGHTS, **kw)
+    held = correct_gaps(model, warm, d, dd, [(0, n - 1)], contact, RATE, floor,
+                        weights=replace(INBETWEEN_WEIGHTS, lift=TRANSITION_WEIGHTS.lift), **kw)
+    assert foot_height(model, warm, heights).max() > 0.029
+    assert foot_height(model, free, heights).max() > 0.025
+    assert foot_height(model, held, heights).max() < LIFT_MARGIN + 0.003
+
+
 def test_a_foot_down_at_both_keys_of_a_short_gap_stays_down():
     """No step fits in a gap shorter than STEP_TIME: a foot in contact at both of its keys
     stays so; over a longer gap the detected lift-off stands."""
@@ -627,6 +680,12 @@ def test_blend_command_transition_and_bad_input(data_dir, tmp_path, capsys):
     assert report["methods"]["inertialize"]["joint_rmse_deg"] is None
     assert "reference" not in report  # a transition has no recorded frames to compare with
     assert report["b_shift_m"]["inertialize"] == 0.0 and abs(report["b_shift_m"]["physical"]) < 0.2
+    assert report["to_s"] == 0.3
+    # --to auto from A's right heel strike (1.01 s by the file's events): near B's own
+    # (0.43 s by its events; the next, 1.19 s, leaves no room for the window).
+    assert main(["blend", a, b, "--from", "1.01", "--to", "auto", "--window", "0.3",
+                 "--method", "inertialize", "-o", str(tmp_path / "auto.npz"), "--json"]) == 0
+    assert 0.38 <= json.loads(capsys.readouterr().out)["to_s"] <= 0.48
     for argv, needle in (
         ([a, b, "--from", "0.8", "--to", "0.3", "--window", "30"], "longer than clip"),
         ([a, b, "--from", "80", "--to", "0.3", "--window", "0.3"], "outside clip A"),
@@ -635,6 +694,7 @@ def test_blend_command_transition_and_bad_input(data_dir, tmp_path, capsys):
         ([a, b, "--from", "0.8", "--to", "0.3", "--window", "0.3", "--method", "spline"],
          "in-betweening method"),
         ([a, "--keys", "every:10", "--belt-speed", "fast"], "--belt-speed"),
+        ([a, b, "--from", "0.8", "--to", "soon", "--window", "0.3"], "--to must be"),
     ):
         assert main(["blend", *argv, "-o", str(tmp_path / "x.npz")]) == 2
         err = capsys.readouterr().err

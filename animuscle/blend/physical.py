@@ -32,6 +32,10 @@ dimensionless (m g the body weight, f_s the frame rate):
   the keys force one) to many small ones; the plain square (slip_sq) holds large slides
   (a transition's warm start), which the first weighs too lightly;
 - no penetration: floor · max(0, floor height - y) (m) of every heel and toe point;
+- no floating: lift · max(0, h - LIFT_MARGIN) (m) per frame and foot in contact, h the
+  lower of its heel's and its toe's height above that point's own floor height
+  (``heights`` of :func:`correct_gaps`; :func:`animuscle.blend.metrics.foot_height`): a
+  foot that carries load stands on the floor;
 - plausible ground reaction, from the whole-body balance F = (F_x, F_y) (the total force
   the motion needs) and its centre of pressure c: with a foot in contact,
   force · max(0, -F_y) / (m g) (the floor only pushes), force · max(0, |F_x| - μ F_y)
@@ -104,6 +108,10 @@ STEP_TIME = 0.3  # s: no step (lift-off, swing, strike) fits in a shorter gap
 # the markers' zero for the ankle is the heel-to-toe line, a few degrees off anatomical.
 JOINT_LIMITS = np.radians([[-30.0, 125.0], [-10.0, 150.0], [-60.0, 40.0]])
 SLIP_SCALE = 0.01  # m/s: slip speeds beyond this are penalised like |speed| (see _l1)
+# m: how far above its floor height a foot in contact may stand before the lift penalty
+# holds it: the recorded stance feet of the 24 S-M trials stand a mean 7 mm above theirs
+# (the markers' lowest heights come at strike and at push-off, not at foot-flat).
+LIFT_MARGIN = 0.01
 
 
 @dataclass(frozen=True)
@@ -121,6 +129,7 @@ class Weights:
     prior: float = 60.0
     jerk: float = 3e-4
     shift: float = 0.0
+    lift: float = 0.0
 
 
 # In-betweening (chosen on the 24 S-M trials, keys every 10): the keys are real poses and
@@ -135,8 +144,13 @@ INBETWEEN_WEIGHTS = Weights()
 # shift term keeps B's placement to what the feet need (84 C4<->C5 transitions of 12
 # subjects, one function per 0.04 s: with it, mean skate 2.4 mm rather than 2.7,
 # penetration at most 0.3 mm rather than 0.7, residual force 0.26 % BW rather than 0.44).
+# Without the lift term the window lifted its own stance feet: 17 % of their frames more
+# than 15 mm above the floor heights (the inertialized warm start 9 %), up to 18 cm; with
+# it 7 % and 7 cm, mean skate 2.6 mm rather than 2.5, the worst 8 mm rather than 14 (one
+# function per 0.08 s). The in-between needs none: the keys hold its stance feet where the
+# spline has them (10 % of frames above 15 mm, the spline 9 %, the recorded frames 8 %).
 TRANSITION_WEIGHTS = Weights(slip_sq=300.0, floor=30000.0, force=100.0, prior=3.0, jerk=0.0,
-                             shift=1000.0)
+                             shift=1000.0, lift=1000.0)
 
 
 def n_interior(frames: int, per: int = 4) -> int:
@@ -321,7 +335,7 @@ def _support_distance(contact, heel, toe, cop_x) -> np.ndarray:
 
 
 def correct_gaps(model, warm, warm_d, warm_dd, gaps, contact, rate: float, floor: float,
-                 max_nfev: int = 15, jacobian: str = "batched", free_end_x: bool = False,
+                 max_nfev: int = 15, heights=None, jacobian: str = "batched", free_end_x: bool = False,
                  weights: Weights = INBETWEEN_WEIGHTS, x_scale="jac", derivatives: bool = False,
                  seconds_per_function: float = SECONDS_PER_FUNCTION):
     """The warm start corrected over ``gaps`` (see the module docstring); returns q (m, 9),
@@ -329,7 +343,9 @@ def correct_gaps(model, warm, warm_d, warm_dd, gaps, contact, rate: float, floor
 
     warm, warm_d, warm_dd : (m, 9) the warm start and its first two time derivatives
     (per s); gaps : (a, b) frame pairs into warm (those with b - a < MIN_GAP stay as they
-    are); contact : (m, 2) bool;
+    are); contact : (m, 2) bool; heights : (2 sides, 2 points) the heel's and toe's floor
+    heights (m; :func:`animuscle.blend.metrics.contact_heights`, default ``floor`` for all),
+    for the lift penalty;
     free_end_x : the last frame's pelvis x is free too (a transition may place B where
     its stance foot fits): one more function, the smoothstep 10 s³ - 15 s⁴ + 6 s⁵ over
     the whole span in pelvis x alone, with zero rate and acceleration at both ends, so
@@ -364,6 +380,7 @@ def correct_gaps(model, warm, warm_d, warm_dd, gaps, contact, rate: float, floor
     pair_contact = contact[:-1] & contact[1:]
     in_contact = contact.any(1)
     lo, hi = np.tile(JOINT_LIMITS[:, 0], 2), np.tile(JOINT_LIMITS[:, 1], 2)
+    rest = np.full((2, 2), floor) if heights is None else np.asarray(heights)
     w = weights
 
     def residuals(x):
@@ -390,6 +407,7 @@ def correct_gaps(model, warm, warm_d, warm_dd, gaps, contact, rate: float, floor
         support = _support_distance(contact, heel, toe, grf.cop[..., 0])
         size = q.shape[0]
         slip = floor_slip(model, q, floor, kin) * pair_contact * rate  # m/s
+        lift = np.clip((y - rest).min(-1) - LIFT_MARGIN, 0.0, None) * contact  # (B, m, side)
         return np.concatenate([
             (np.diff(tau, axis=1) * (rate * w.torque_rate)).reshape(size, -1),
             (np.diff(total, axis=1) * (rate * w.torque_rate)).reshape(size, -1),
@@ -406,6 +424,7 @@ def correct_gaps(model, warm, warm_d, warm_dd, gaps, contact, rate: float, floor
             (delta * w.prior).reshape(size, -1),
             (np.diff(qdd[..., 3:], axis=1) * (rate * w.jerk)).reshape(size, -1),
             delta[:, -1:, 0] * w.shift,
+            (lift * w.lift).reshape(size, -1),
         ], axis=1)
 
     # The frames each residual row reads, in the order above (pairs f, f + 1; frames f, f).
@@ -413,9 +432,9 @@ def correct_gaps(model, warm, warm_d, warm_dd, gaps, contact, rate: float, floor
     blocks = [(pairs, 6), (pairs, 2), (frames, 6), (pairs, 2), (pairs, 2), (frames, 4),
               (frames, 1), (frames, 1), (frames, 2), (frames, 1), (frames, 6), (frames, 9),
               (pairs, 6)]
-    first = np.concatenate([np.repeat(f, k) for f, k in blocks] + [[m - 1]])  # and the shift
+    first = np.concatenate([np.repeat(f, k) for f, k in blocks] + [[m - 1], np.repeat(frames, 2)])
     second = first + np.concatenate([np.full(f.size * k, f is pairs, dtype=int) for f, k in blocks]
-                                    + [[0]])
+                                    + [[0], np.zeros(2 * m, dtype=int)])
     rows, cols, group = _jacobian_structure(G, first, second)
     read = (group[cols] + 1).astype(np.int64) * first.size + rows  # each value's place in r
     n_x = 9 * n_basis

@@ -21,7 +21,8 @@ B's alignment are those of :mod:`animuscle.blend.transition`):
    that vanishes with its first two derivatives at both ends, so that the output keeps
    A's pose, velocity and acceleration at t_from and B's velocity and acceleration at the
    window's end, minimising joint-torque rate and effort with penalties on foot slip,
-   penetration, implausible ground reactions and joint limits;
+   penetration, a stance foot lifted off the floor (its floor heights are B's, as the
+   metrics'), implausible ground reactions and joint limits;
 4. B's placement is free along the walk (``free_end_x``): the window ends at B's pose
    moved by a distance d along x that the solver picks with the rest (a smoothstep in
    pelvis x, weighed by ``shift``), and B continues from there, d further than the root
@@ -43,6 +44,7 @@ import numpy as np
 
 from ..skeleton import segment_kinematics
 from ..skeleton.contact import detect_contacts
+from .metrics import contact_heights
 from .physical import TRANSITION_WEIGHTS, correct_gaps, hold_over_short_gaps
 from .transition import align, inertialize_with_derivatives, transition_frames
 
@@ -94,6 +96,7 @@ def physical_transition(model, qa, qb, rate: float, t_from: float, t_to: float, 
     contact = transition_contacts(model, qa, qb, warm, rate, t_from, t_to)
     m = warm.shape[0]
     return correct_gaps(model, warm, warm_d, warm_dd, [(0, m - 1)], contact, rate, floor,
+                        heights=contact_heights(model, qb),
                         free_end_x=True, weights=TRANSITION_WEIGHTS, x_scale=X_SCALE,
                         max_nfev=MAX_NFEV, derivatives=derivatives,
                         seconds_per_function=SECONDS_PER_FUNCTION)

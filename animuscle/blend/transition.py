@@ -36,7 +36,8 @@ import numpy as np
 from .errors import BlendError, TransitionError, WindowError
 
 __all__ = ["TRANSITION_METHODS", "align", "clip_rates", "crossfade_transition", "inertialize",
-           "inertialize_with_derivatives", "quintic_offset", "transition", "transition_frames"]
+           "inertialize_with_derivatives", "matching_time", "quintic_offset", "transition",
+           "transition_frames"]
 
 
 def _q(q, name) -> np.ndarray:
@@ -119,6 +120,28 @@ def clip_rates(q, rate: float, frames) -> tuple[np.ndarray, np.ndarray]:
     spline = make_interp_spline(np.arange(n, dtype=float), q, k=degree)
     frames = np.asarray(frames, dtype=float)
     return spline(frames, 1) * rate, spline(frames, 2) * rate**2
+
+
+def matching_time(qa, qb, rate: float, t_from: float, window: float) -> float:
+    """The time in B (s) to go into from A at ``t_from``: the frame of B, with room for the
+    window after it, whose pose and velocity are nearest A's (motion matching's choice).
+
+    The distance (ours) is the sum over the coordinates but pelvis x (where B goes is
+    :func:`align`'s) of (A - B)² + (T (A' - B'))², T the window (s): the pose mismatch and
+    the one the velocity mismatch builds over the window, in each coordinate's units (m
+    and rad as they are: a centimetre weighs as 0.57°); pelvis x enters by its velocity,
+    the walking speed. Rates from :func:`clip_rates`. A frame at which a different foot is
+    down is then a poor match by itself (its hip and knee angles differ by tens of degrees).
+    """
+    qa, qb = _q(qa, "A"), _q(qb, "B")
+    i_a, _, m = transition_frames(qa.shape[0], qb.shape[0], rate, t_from, 0.0, window,
+                                  need_a=False)
+    candidates = np.arange(qb.shape[0] - m + 1)
+    va = clip_rates(qa, rate, [i_a])[0][0]
+    vb = clip_rates(qb, rate, candidates)[0]
+    pose = np.sum((qa[i_a, 1:] - qb[candidates, 1:]) ** 2, axis=1)
+    speed = np.sum((window * (va - vb)) ** 2, axis=1)
+    return round(float(candidates[np.argmin(pose + speed)] / rate), 9)  # s, to the ns
 
 
 def inertialize_with_derivatives(qa, qb, rate: float, t_from: float, t_to: float,
