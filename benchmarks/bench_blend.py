@@ -30,7 +30,6 @@ for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
 
 import argparse  # noqa: E402
 import importlib  # noqa: E402
-import itertools  # noqa: E402
 import sys  # noqa: E402
 from importlib.resources import files  # noqa: E402
 
@@ -58,14 +57,12 @@ def main(argv=None) -> int:
     rate = a.kin.rate
     keys = keys_every(args.every, q.shape[0])
     floor = estimate_floor(model, q)
-    warm, warm_d, warm_dd = physical.warm_start(q, keys, rate)
-    contact = physical.key_contacts(model, warm, keys, rate)
-    gaps = list(itertools.pairwise(keys - keys[0]))
+    warm, warm_d, warm_dd, gaps, contact, heights = physical.inbetween_problem(model, q, keys, rate)
     out, best = {}, {}
     for how in ("batched", "scipy"):
         best[how], out[how] = best_time(
             lambda how=how: physical.correct_gaps(model, warm, warm_d, warm_dd, gaps, contact, rate,
-                                                  floor, jacobian=how), args.repeat)
+                                                  floor, heights=heights, jacobian=how), args.repeat)
     n = warm.shape[0]
     diff = float(np.abs(out["batched"] - out["scipy"]).max())
     print(f"{path.rsplit('/', 1)[-1]}: {n} frames, keys every {args.every}, "

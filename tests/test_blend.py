@@ -464,6 +464,31 @@ def test_in_flight_the_correction_takes_the_body_towards_free_fall(model):
     assert np.abs(external_force(out)).mean() < 0.5 * weight
 
 
+def test_no_heel_or_toe_point_sinks_below_its_own_floor_height(model):
+    """A standing body whose warm start sinks 2 cm and comes back over a second, the floor
+    itself far below: each point's own floor height (``heights``) holds the feet up (to a
+    hair), the floor alone does not."""
+    from animuscle.blend.metrics import contact_heights, foot_height
+    from animuscle.blend.physical import correct_gaps
+
+    n = 101
+    s = np.arange(n) / (n - 1)
+    rest = _standing(n)
+    heights = contact_heights(model, rest)
+    warm = rest.copy()
+    warm[:, 1] -= 0.02 * (16 * s**2 * (1 - s) ** 2)
+    d, dd = np.zeros((n, 9)), np.zeros((n, 9))
+    d[:, 1] = np.gradient(warm[:, 1], 1 / RATE)
+    dd[:, 1] = np.gradient(d[:, 1], 1 / RATE)
+    contact = np.ones((n, 2), dtype=bool)
+    floor = float(heights.min()) - 0.05
+    kw = dict(x_scale=0.01, max_nfev=30)
+    sunk = correct_gaps(model, warm, d, dd, [(0, n - 1)], contact, RATE, floor, **kw)
+    held = correct_gaps(model, warm, d, dd, [(0, n - 1)], contact, RATE, floor, heights=heights, **kw)
+    assert foot_height(model, sunk, heights).min() < -0.015
+    assert foot_height(model, held, heights).min() > -0.001
+
+
 def test_a_foot_in_contact_is_held_on_the_floor(model):
     """Standing on both feet while the warm start rises 3 cm and comes down again over a
     second (the feet float): with the lift penalty (the transitions' weight) the feet come back to

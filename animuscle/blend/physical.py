@@ -31,7 +31,10 @@ dimensionless (m g the body weight, f_s the frame rate):
   like |slip|, as the skate metric sums it, so that the solver prefers a few slips (where
   the keys force one) to many small ones; the plain square (slip_sq) holds large slides
   (a transition's warm start), which the first weighs too lightly;
-- no penetration: floor · max(0, floor height - y) (m) of every heel and toe point;
+- no penetration: floor · max(0, h - y) (m) of every heel and toe point at height y, h
+  the higher of the floor and that point's own floor height (``heights`` of
+  :func:`correct_gaps`): the markers sit at their own heights above the sole, so a toe
+  marker at the heel's height is a toe in the floor;
 - no floating: lift · max(0, h - LIFT_MARGIN) (m) per frame and foot in contact, h the
   lower of its heel's and its toe's height above that point's own floor height
   (``heights`` of :func:`correct_gaps`; :func:`animuscle.blend.metrics.foot_height`): a
@@ -88,11 +91,11 @@ from ..skeleton.contact import HEEL_MARKER_BEHIND_SOLE, TOE_MARKER_BEHIND_HALLUX
 from ..skeleton.dynamics import Wrench
 from .errors import BlendError
 from .inbetween import check_keys, spline
-from .metrics import FRICTION, _phases, floor_slip
+from .metrics import FRICTION, _phases, contact_heights, floor_slip
 
-__all__ = ["INBETWEEN_WEIGHTS", "JOINT_LIMITS", "STEP_TIME", "TRANSITION_WEIGHTS", "Weights",
-           "correct_gaps", "hold_over_short_gaps", "key_contacts", "n_interior", "physical",
-           "warm_start"]
+__all__ = ["INBETWEEN_WEIGHTS", "JOINT_LIMITS", "KEY_HEIGHT_MARGIN", "LIFT_MARGIN", "STEP_TIME",
+           "TRANSITION_WEIGHTS", "Weights", "correct_gaps", "hold_over_short_gaps",
+           "inbetween_problem", "key_contacts", "n_interior", "physical", "warm_start"]
 
 DEGREE = 5
 N_FREE = 3  # interior functions per gap, at least
@@ -112,6 +115,12 @@ SLIP_SCALE = 0.01  # m/s: slip speeds beyond this are penalised like |speed| (se
 # holds it: the recorded stance feet of the 24 S-M trials stand a mean 7 mm above theirs
 # (the markers' lowest heights come at strike and at push-off, not at foot-flat).
 LIFT_MARGIN = 0.01
+# m: how far below its lowest height at the keys a heel or toe point may go (the keys need
+# not catch its lowest). Keys every 10 / 20 frames of the 24 S-M trials, against none (the
+# floor alone): joint RMSE 0.704 / 4.48° rather than 0.712 / 4.61, each point's depth below
+# its own lowest recorded height 2.0 / 4.7 mm rather than 2.7 / 14.5, skate 10.0 / 21.9 mm
+# rather than 10.0 / 19.1; with no margin 0.687 / 4.39°, 0.5 / 1.5 mm, 10.0 / 25.8 mm.
+KEY_HEIGHT_MARGIN = 0.005
 
 
 @dataclass(frozen=True)
@@ -345,7 +354,7 @@ def correct_gaps(model, warm, warm_d, warm_dd, gaps, contact, rate: float, floor
     (per s); gaps : (a, b) frame pairs into warm (those with b - a < MIN_GAP stay as they
     are); contact : (m, 2) bool; heights : (2 sides, 2 points) the heel's and toe's floor
     heights (m; :func:`animuscle.blend.metrics.contact_heights`, default ``floor`` for all),
-    for the lift penalty;
+    for the floor and lift penalties;
     free_end_x : the last frame's pelvis x is free too (a transition may place B where
     its stance foot fits): one more function, the smoothstep 10 s³ - 15 s⁴ + 6 s⁵ over
     the whole span in pelvis x alone, with zero rate and acceleration at both ends, so
@@ -414,7 +423,7 @@ def correct_gaps(model, warm, warm_d, warm_dd, gaps, contact, rate: float, floor
             (tau * w.effort).reshape(size, -1),
             (_l1(slip, SLIP_SCALE) * w.slip).reshape(size, -1),
             (slip * w.slip_sq).reshape(size, -1),
-            (np.clip(floor - y, 0.0, None) * w.floor).reshape(size, -1),
+            (np.clip(np.maximum(rest, floor) - y, 0.0, None) * w.floor).reshape(size, -1),
             np.clip(-total[..., 1], 0.0, None) * in_contact * w.force,
             np.clip(cone, 0.0, None) * in_contact * w.force,
             (unsupplied * w.force).reshape(size, -1),
@@ -484,13 +493,25 @@ def warm_start(q, keys, rate: float) -> tuple[np.ndarray, np.ndarray, np.ndarray
     return warm, cs(frames, 1) * rate, cs(frames, 2) * rate**2
 
 
-def physical(model, q, keys, rate: float, floor: float) -> np.ndarray:
-    """The physical in-between over frames keys[0]..keys[-1] (see the module docstring).
-
-    q : (n, 9) the trial (only the key rows are read); rate : Hz; floor : m.
-    """
+def inbetween_problem(model, q, keys, rate: float):
+    """What :func:`physical` hands :func:`correct_gaps`: (warm, warm_d, warm_dd, gaps,
+    contact, heights), the warm start over keys[0]..keys[-1] and its rates
+    (:func:`warm_start`), the gaps between the keys as frame pairs into it, the contacts the
+    keys imply (:func:`key_contacts`) and the heel's and toe's floor heights, their lowest
+    at the keys less KEY_HEIGHT_MARGIN. q : (n, 9), only the key rows read."""
     k = check_keys(keys, np.shape(q)[0])
     warm, warm_d, warm_dd = warm_start(q, k, rate)
     contact = key_contacts(model, warm, k, rate)
-    return correct_gaps(model, warm, warm_d, warm_dd, itertools.pairwise(k - k[0]), contact,
-                        rate, floor)
+    heights = contact_heights(model, np.asarray(q, dtype=np.float64)[k]) - KEY_HEIGHT_MARGIN
+    return warm, warm_d, warm_dd, list(itertools.pairwise(k - k[0])), contact, heights
+
+
+def physical(model, q, keys, rate: float, floor: float) -> np.ndarray:
+    """The physical in-between over frames keys[0]..keys[-1] (see the module docstring).
+
+    q : (n, 9) the trial (only the key rows are read); rate : Hz; floor : m. The heel's and
+    toe's floor heights are their lowest at the keys less KEY_HEIGHT_MARGIN
+    (:func:`inbetween_problem`).
+    """
+    warm, warm_d, warm_dd, gaps, contact, heights = inbetween_problem(model, q, keys, rate)
+    return correct_gaps(model, warm, warm_d, warm_dd, gaps, contact, rate, floor, heights=heights)
