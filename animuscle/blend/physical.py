@@ -156,7 +156,7 @@ INBETWEEN_WEIGHTS = Weights()
 # Without the lift term the window lifted its own stance feet: 17 % of their frames more
 # than 15 mm above the floor heights (the inertialized warm start 9 %), up to 18 cm; with
 # it 7 % and 7 cm, mean skate 2.6 mm rather than 2.5, the worst 8 mm rather than 14 (one
-# function per 0.08 s). The in-between needs none: the keys hold its stance feet where the
+# function per 0.08 s; with each point's own floor height as well, 8 % and 8 cm, skate 2.7). The in-between needs none: the keys hold its stance feet where the
 # spline has them (10 % of frames above 15 mm, the spline 9 %, the recorded frames 8 %).
 TRANSITION_WEIGHTS = Weights(slip_sq=300.0, floor=30000.0, force=100.0, prior=3.0, jerk=0.0,
                              shift=1000.0, lift=1000.0)
