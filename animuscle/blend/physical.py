@@ -65,8 +65,9 @@ functions that no residual reads together are perturbed at once (a greedy colour
 coordinate however many gaps there are), and all the perturbed trajectories and the
 unperturbed one go through the residuals (and the C++ kinematics and inverse dynamics)
 in one batched call per Jacobian (or a few of at most BATCH_FRAMES frames each, on a long
-clip). The basis is sparse, so time and memory grow linearly with the clip. The trust-region steps are solved by LSMR, held to
-LSMR_ITERATIONS, on the Jacobian without its exact zeros (inactive penalties).
+clip). The basis is sparse, so time and memory grow linearly with the clip. The
+trust-region steps are solved by LSMR, held to LSMR_ITERATIONS, on the Jacobian without
+its exact zeros (inactive penalties).
 
 Contacts come from the keys (:func:`key_contacts`), never from the frames left out: the
 trial's event detector run on the warm start, and a foot in contact at both keys of a
@@ -156,8 +157,9 @@ INBETWEEN_WEIGHTS = Weights()
 # Without the lift term the window lifted its own stance feet: 17 % of their frames more
 # than 15 mm above the floor heights (the inertialized warm start 9 %), up to 18 cm; with
 # it 7 % and 7 cm, mean skate 2.6 mm rather than 2.5, the worst 8 mm rather than 14 (one
-# function per 0.08 s; with each point's own floor height as well, 8 % and 8 cm, skate 2.7). The in-between needs none: the keys hold its stance feet where the
-# spline has them (10 % of frames above 15 mm, the spline 9 %, the recorded frames 8 %).
+# function per 0.08 s; with each point's own floor height as well, 8 % and 8 cm, skate
+# 2.7). The in-between needs none: the keys hold its stance feet where the spline has them
+# (10 % of frames above 15 mm, the spline 9 %, the recorded frames 8 %).
 TRANSITION_WEIGHTS = Weights(slip_sq=300.0, floor=30000.0, force=100.0, prior=3.0, jerk=0.0,
                              shift=1000.0, lift=1000.0)
 
@@ -272,7 +274,8 @@ def _correction_basis(m: int, gaps, rate: float, per: int = 4) -> tuple:
         f = 0.5 * (b - a)
         before, after = _hermite_basis(key - a + 1), _hermite_basis(b - key + 1)
         # The key's own frame comes from the gap after: both sides agree there (C2).
-        for part, frame0, frames in ((before[:, :-1, 2:], a, key - a), (after[..., :2], key, b - key)):
+        for part, frame0, frames in ((before[:, :-1, 2:], a, key - a),
+                                     (after[..., :2], key, b - key)):
             put(frame0, col, part * (frames / f) ** np.arange(1.0, 3.0))
         col += 2
     rows, cols, vals = np.concatenate(rows), np.concatenate(cols), np.concatenate(vals, axis=1)
@@ -302,8 +305,8 @@ def _jacobian_structure(G, first, second) -> tuple[np.ndarray, np.ndarray, np.nd
     """The Jacobian's non-zeros (rows, cols; sorted by row) and each column's perturbation
     group, as int32 (a long clip's Jacobian has tens of millions of them).
 
-    G : the basis (:func:`_correction_basis`); first, second : (n_rows,) the two frames each residual
-    row reads (equal for one-frame rows). The parameters x are the coefficients c
+    G : the basis (:func:`_correction_basis`); first, second : (n_rows,) the two frames
+    each residual row reads (equal for one-frame rows). The parameters x are the coefficients c
     (n_basis, 9) raveled. Row r reads column (j, i) when basis function j or its
     derivatives are non-zero at either of r's frames. Columns that share no row go in one
     group (a greedy colouring of the basis functions, times the 9 coordinates).
@@ -344,7 +347,8 @@ def _support_distance(contact, heel, toe, cop_x) -> np.ndarray:
 
 
 def correct_gaps(model, warm, warm_d, warm_dd, gaps, contact, rate: float, floor: float,
-                 max_nfev: int = 15, heights=None, jacobian: str = "batched", free_end_x: bool = False,
+                 max_nfev: int = 15, heights=None, jacobian: str = "batched",
+                 free_end_x: bool = False,
                  weights: Weights = INBETWEEN_WEIGHTS, x_scale="jac", derivatives: bool = False,
                  seconds_per_function: float = SECONDS_PER_FUNCTION):
     """The warm start corrected over ``gaps`` (see the module docstring); returns q (m, 9),
@@ -380,7 +384,8 @@ def correct_gaps(model, warm, warm_d, warm_dd, gaps, contact, rate: float, floor
         return (warm.copy(), warm_d.copy(), warm_dd.copy()) if derivatives else warm.copy()
     G = _correction_basis(m, gaps, rate, max(1, round(seconds_per_function * rate)))
     if free_end_x:
-        G = tuple(hstack([g, csr_matrix(s[:, None])]).tocsr() for g, s in zip(G, _smoothstep(m, rate)))
+        G = tuple(hstack([g, csr_matrix(s[:, None])]).tocsr()
+                  for g, s in zip(G, _smoothstep(m, rate)))
     n_basis = G[0].shape[1]
     mask = np.ones((n_basis, 9))  # which coordinates each basis function may move
     if free_end_x:
@@ -441,6 +446,7 @@ def correct_gaps(model, warm, warm_d, warm_dd, gaps, contact, rate: float, floor
     blocks = [(pairs, 6), (pairs, 2), (frames, 6), (pairs, 2), (pairs, 2), (frames, 4),
               (frames, 1), (frames, 1), (frames, 2), (frames, 1), (frames, 6), (frames, 9),
               (pairs, 6)]
+    # and the shift (the last frame) and the lift (two per frame)
     first = np.concatenate([np.repeat(f, k) for f, k in blocks] + [[m - 1], np.repeat(frames, 2)])
     second = first + np.concatenate([np.full(f.size * k, f is pairs, dtype=int) for f, k in blocks]
                                     + [[0], np.zeros(2 * m, dtype=int)])
@@ -456,7 +462,8 @@ def correct_gaps(model, warm, warm_d, warm_dd, gaps, contact, rate: float, floor
         trial = np.repeat(x[None], n_groups + 1, axis=0)
         trial[group + 1, np.arange(n_x)] += step
         per_call = max(1, BATCH_FRAMES // m)
-        r = np.concatenate([residuals(trial[i:i + per_call]) for i in range(0, n_groups + 1, per_call)])
+        r = np.concatenate([residuals(trial[i:i + per_call])
+                            for i in range(0, n_groups + 1, per_call)])
         vals = (r.ravel()[read] - r[0, rows]) / step
         keep = vals != 0.0  # most rows are inactive (clipped penalties, swing feet): cheaper LSMR
         indptr = np.r_[0, np.cumsum(np.bincount(rows[keep], minlength=first.size))]

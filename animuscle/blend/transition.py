@@ -130,8 +130,8 @@ def matching_time(qa, qb, rate: float, t_from: float, window: float) -> float:
     :func:`align`'s) of (A - B)² + (T (A' - B'))², T the window (s): the pose mismatch and
     the one the velocity mismatch builds over the window, in each coordinate's units (m
     and rad as they are: a centimetre weighs as 0.57°); pelvis x enters by its velocity,
-    the walking speed. Rates from :func:`clip_rates`. A frame at which a different foot is
-    down is then a poor match by itself (its hip and knee angles differ by tens of degrees).
+    the walking speed. Rates from :func:`clip_rates`. No contact term: a stance leg's and a
+    swing leg's hip and knee angles differ by tens of degrees.
     """
     qa, qb = _q(qa, "A"), _q(qb, "B")
     i_a, _, m = transition_frames(qa.shape[0], qb.shape[0], rate, t_from, 0.0, window,
