@@ -19,10 +19,11 @@ q is (n, 9) at ``rate`` Hz; ``contact`` (n, 2) bool says which foot is on the gr
   score about 13 mm per stance (the mean over the 24 Schreiber–Moissenet trials): 6 mm
   just after heel strike, where the markers' 6 Hz low-pass smears the heel's stop, and
   8 mm at push-off, where the rigid foot (no toes) turns about its metatarsal heads,
-  above the floor, while the real toes stay flat. The test for down counts 44 % of their
-  stance frames (a marker's lowest height comes at strike or push-off, and at foot-flat
-  it stands a few mm higher); counting every stance frame they would score 43 mm, 28 of
-  it with the heel more than 10 mm up: the toeless foot turning over its forefoot.
+  above the floor, while the real toes stay flat. The figure depends on SKATE_MARGIN
+  (ours): within 2 mm the recorded walks score 4.7 mm, counting every stance frame 43 mm
+  (28 of it with the heel more than 10 mm up: the toeless foot turning over its
+  forefoot). The 5 mm test counts 44 % of their stance frames (a marker's lowest height
+  comes at strike or push-off; at foot-flat it stands a few mm higher).
 - ``penetration_mm``: the deepest heel or toe point below the floor, mm (0 when none is);
   the floor is the lowest heel or toe height of the real trial (:func:`estimate_floor`).
 - ``rms_jerk``: RMS of the third time derivative of the six joint angles (third finite
