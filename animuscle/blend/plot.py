@@ -11,8 +11,9 @@ Two columns, the right and the left leg; five rows over the blended frames:
   from the stance's first frame): its value at a stance's end is what ``foot_skate_mm``
   averages.
 
-The recorded frames (in-betweening) are grey, the keys dotted lines, the stances (the
-contacts the metrics score on) shaded. On a treadmill the slide is in the belt's frame,
+The recorded frames (in-betweening) are grey, the keys dotted lines (ticks along the
+bottom of each panel when there are more than MAX_KEY_LINES), the stances (the contacts
+the metrics score on) shaded. On a treadmill the slide is in the belt's frame,
 as the metrics are.
 """
 
@@ -29,7 +30,8 @@ __all__ = ["blend_figure", "plot_blend"]
 JOINTS = ("hip flexion", "knee flexion", "ankle dorsiflexion")
 COLOURS = {"recorded": "0.55", "crossfade": "tab:orange", "inertialize": "tab:purple",
            "spline": "tab:blue", "physical": "tab:green"}
-CLEARANCE_TOP_MM = 60.0
+HEIGHT_TOP_MM = 60.0
+MAX_KEY_LINES = 40  # keys drawn as lines across the figure; more as ticks on each x axis
 
 
 def _label(name: str, metrics: dict | None) -> str:
@@ -83,15 +85,21 @@ def blend_figure(model, report: dict, title: str = ""):
         axes[3, k].set_title(f"{side} foot's height above its recorded rest (mm)")
         axes[3, k].axhline(0.0, color="k", lw=0.8)
         axes[3, k].axhline(1e3 * SKATE_MARGIN, color="k", lw=0.8, ls="--")
-        axes[3, k].set_ylim(min(-2.0, axes[3, k].get_ylim()[0]), CLEARANCE_TOP_MM)
+        axes[3, k].set_ylim(min(-2.0, axes[3, k].get_ylim()[0]), HEIGHT_TOP_MM)
         axes[4, k].set_title(f"{side} foot's slide over each stance (mm)")
         axes[4, k].set_xlabel("time (s)")
     for k, start, stop in stances:
         for ax in axes[:, k]:
             ax.axvspan(t[start], t[stop - 1], color="0.9", zorder=0)
-    for frame in np.asarray(report.get("keys", []), dtype=int) - int(report.get("frames", [0])[0]):
+    keys = np.asarray(report.get("keys", []), dtype=int) - int(report.get("frames", [0])[0])
+    if keys.size <= MAX_KEY_LINES:  # more would grey the whole figure: a long clip's ticks
+        for frame in keys:
+            for ax in axes.flat:
+                ax.axvline(t[frame], color="0.3", ls=":", lw=0.7, zorder=1)
+    elif keys.size:
         for ax in axes.flat:
-            ax.axvline(t[frame], color="0.3", ls=":", lw=0.7, zorder=1)
+            ax.plot(t[keys], np.zeros(keys.size), "|", color="0.3", ms=4, zorder=1,
+                    transform=ax.get_xaxis_transform(), label="_keys")
     for ax in axes.flat:
         ax.grid(alpha=0.3)
     handles, labels = axes[0, 0].get_legend_handles_labels()
