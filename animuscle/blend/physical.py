@@ -106,6 +106,7 @@ LSMR_ITERATIONS = 60  # per trust-region step: the steps need not be exact
 # Frames per batched residual call (trajectories x frames): bounds the Jacobian's memory
 # (about 4 kB a frame) on long clips; a 100 Hz walk of a few seconds takes one call.
 BATCH_FRAMES = 100_000
+BATCH_VALUES = 4_000_000  # Jacobian entries assembled at once (the rows stay in order)
 STEP_TIME = 0.3  # s: no step (lift-off, swing, strike) fits in a shorter gap
 # Hip, knee, ankle (rad, our sign conventions: flexion and dorsiflexion positive), generous
 # bounds around the normal adult ranges of motion (Soucie et al. 2011, Haemophilia 17:500):
@@ -451,7 +452,6 @@ def correct_gaps(model, warm, warm_d, warm_dd, gaps, contact, rate: float, floor
     second = first + np.concatenate([np.full(f.size * k, f is pairs, dtype=int) for f, k in blocks]
                                     + [[0], np.zeros(2 * m, dtype=int)])
     rows, cols, group = _jacobian_structure(G, first, second)
-    read = (group[cols] + 1).astype(np.int64) * first.size + rows  # each value's place in r
     n_x = 9 * n_basis
     n_groups = group.max() + 1
     step = 1e-6
@@ -464,10 +464,19 @@ def correct_gaps(model, warm, warm_d, warm_dd, gaps, contact, rate: float, floor
         per_call = max(1, BATCH_FRAMES // m)
         r = np.concatenate([residuals(trial[i:i + per_call])
                             for i in range(0, n_groups + 1, per_call)])
-        vals = (r.ravel()[read] - r[0, rows]) / step
-        keep = vals != 0.0  # most rows are inactive (clipped penalties, swing feet): cheaper LSMR
-        indptr = np.r_[0, np.cumsum(np.bincount(rows[keep], minlength=first.size))]
-        return csr_matrix((vals[keep], cols[keep], indptr), shape=(first.size, n_x))
+        flat, data, indices = r.ravel(), [], []
+        counts = np.zeros(first.size, dtype=np.int64)
+        for lo in range(0, rows.size, BATCH_VALUES):  # in slices: a long clip's temporaries
+            sl = slice(lo, lo + BATCH_VALUES)
+            place = (group[cols[sl]] + 1).astype(np.int64) * first.size + rows[sl]
+            vals = (flat[place] - r[0, rows[sl]]) / step
+            keep = vals != 0.0  # most rows are inactive (clipped penalties, swing feet): cheaper LSMR
+            data.append(vals[keep])
+            indices.append(cols[sl][keep])
+            counts += np.bincount(rows[sl][keep], minlength=first.size)
+        indptr = np.r_[0, np.cumsum(counts)]
+        return csr_matrix((np.concatenate(data), np.concatenate(indices), indptr),
+                          shape=(first.size, n_x))
 
     if jacobian == "batched":
         options = {"jac": batched_jacobian}
