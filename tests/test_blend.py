@@ -654,8 +654,6 @@ def test_blend_command_inbetween_json(data_dir, tmp_path, capsys):
 def test_blend_figure_draws_the_angles_and_the_slides_the_metrics_count(data_dir):
     """Each method's curves are its joint angles (deg) and, at the end of every stance,
     its slide equals that stance's foot_skate; the keys are marked."""
-    import matplotlib.pyplot as plt
-
     from animuscle.analysis import analyze_trial
     from animuscle.blend import compare_inbetween, keys_every
     from animuscle.blend.metrics import _stances, foot_skate
@@ -687,7 +685,6 @@ def test_blend_figure_draws_the_angles_and_the_slides_the_metrics_count(data_dir
         np.testing.assert_allclose(drawn, ends, atol=1e-9)
     key_lines = [ln for ln in axes[0, 0].get_lines() if ln.get_linestyle() == ":"]
     np.testing.assert_allclose(sorted(ln.get_xdata()[0] for ln in key_lines), a.kin.time[keys])
-    plt.close(fig)
 
 
 @pytest.mark.realdata

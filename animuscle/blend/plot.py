@@ -45,11 +45,10 @@ def _label(name: str, metrics: dict | None) -> str:
 
 def blend_figure(model, report: dict, title: str = ""):
     """The matplotlib figure of a blend report (:func:`animuscle.blend.compare_inbetween`
-    or :func:`animuscle.blend.report.transition_report`) on the subject's ``model``."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    or :func:`animuscle.blend.report.transition_report`) on the subject's ``model``: a
+    ``matplotlib.figure.Figure`` outside pyplot, so that the caller's backend is left as it
+    is (show it in a notebook by returning it, or ``fig.savefig``)."""
+    from matplotlib.figure import Figure
 
     t = np.asarray(report["time"], dtype=float)
     contact = np.asarray(report["contact"], dtype=bool)
@@ -61,7 +60,8 @@ def blend_figure(model, report: dict, title: str = ""):
     scores = {"recorded": report.get("reference"), **report["methods"]}
     stances = list(_stances(contact))
 
-    fig, axes = plt.subplots(5, 2, figsize=(12, 13), sharex=True)
+    fig = Figure(figsize=(12, 13))
+    axes = fig.subplots(5, 2, sharex=True)
     for name, q in curves.items():
         q = np.asarray(q, dtype=float)
         style = {"color": COLOURS.get(name), "lw": 3.0 if name == "recorded" else 1.3,
