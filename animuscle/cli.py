@@ -470,8 +470,9 @@ def _blend_outputs(args) -> tuple[list[Path], list[Path], list[Path]]:
     return npz, usd, png
 
 
-def _belt(text: str):
-    """``--belt-speed``: "auto" or a speed in m/s."""
+def _auto_or_number(text: str, option: str, unit: str):
+    """An option's value (``--belt-speed``, ``--to``): "auto" or a finite number, ``unit``
+    naming it in the error."""
     from .blend import BlendError
 
     if text.strip().lower() == "auto":
@@ -479,23 +480,10 @@ def _belt(text: str):
     try:
         v = float(text)
     except ValueError:
-        raise BlendError(f"--belt-speed must be auto or a speed in m/s, got {text!r}") from None
+        raise BlendError(f"{option} must be auto or {unit}, got {text!r}") from None
     if not np.isfinite(v):
-        raise BlendError(f"--belt-speed must be finite, got {text!r}")
+        raise BlendError(f"{option} must be finite, got {text!r}")
     return v
-
-
-def _transition_target(text: str, a, b, t_from: float, window: float) -> float:
-    """``--to``: a time in B (s), or "auto" (:func:`animuscle.blend.transition.matching_time`)."""
-    from .blend import BlendError
-    from .blend.transition import matching_time
-
-    if text.strip().lower() == "auto":
-        return matching_time(a.kin.q, b.kin.q, a.kin.rate, t_from, window)
-    try:
-        return float(text)
-    except ValueError:
-        raise BlendError(f"--to must be a time in seconds or auto, got {text!r}") from None
 
 
 def _write_blend_usd(report, analyses, args, path) -> dict:
@@ -543,7 +531,9 @@ def cmd_blend(args) -> int:
     from .trial import load_trial
 
     npz, usd, png = _blend_outputs(args)
-    belt = _belt(args.belt_speed)  # before any work, as the outputs
+    # Before any work, as the outputs:
+    belt = _auto_or_number(args.belt_speed, "--belt-speed", "a speed in m/s")
+    t_to = None if args.t_to is None else _auto_or_number(args.t_to, "--to", "a time in seconds")
 
     def bar(methods):
         return _progress(methods, args, desc="blend", unit="method")
@@ -564,7 +554,12 @@ def cmd_blend(args) -> int:
     elif len(analyses) == 2:
         if None in (args.t_from, args.t_to, args.window) or args.keys is not None:
             raise BlendError("a transition needs --from TA --to TB --window SECONDS (and no --keys)")
-        args.t_to = _transition_target(args.t_to, *analyses, args.t_from, args.window)
+        if t_to == "auto":
+            from .blend.transition import matching_time
+
+            a, b = analyses
+            t_to = matching_time(a.kin.q, b.kin.q, a.kin.rate, args.t_from, args.window)
+        args.t_to = t_to  # the time chosen, for the report, the USD metadata and the figure
         methods = TRANSITION_REPORT_METHODS if args.method == "all" else (args.method,)
         if args.method == "spline":
             raise BlendError("spline is an in-betweening method: give one trial and --keys")
