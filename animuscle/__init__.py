@@ -11,15 +11,20 @@ if not hasattr(_native, "basis_functions"):  # the C++ sources' folder, not the 
         f"animuscle's compiled module is missing: this is the source tree at {__path__[0]}; "
         "install the package (pip install .) and import it from outside the source folder")
 
+from . import muscles
 from .analysis import TrialAnalysis, analyze_trial
 from .errors import (
     AnimuscleError,
     C3DError,
     ForcePlateError,
+    FrameRangeError,
     GapError,
     MarkerSetError,
     ModelError,
+    OsimError,
     OutputError,
+    PathError,
+    StorageError,
     SubjectError,
 )
 from .skeleton import COORDINATES, SEGMENTS, SagittalModel, Wrench, inverse_dynamics
@@ -38,11 +43,15 @@ __all__ = [
     "Event",
     "ForcePlate",
     "ForcePlateError",
+    "FrameRangeError",
     "GapError",
     "MarkerSetError",
     "ModelError",
+    "OsimError",
     "OutputError",
+    "PathError",
     "SagittalModel",
+    "StorageError",
     "SubjectError",
     "Trial",
     "TrialAnalysis",
@@ -52,5 +61,6 @@ __all__ = [
     "analyze_trial",
     "inverse_dynamics",
     "load_trial",
+    "muscles",
     "validate_trial",
 ]

@@ -8,7 +8,9 @@ import pytest
 
 from animuscle.bondgraph.library import hill
 from animuscle.errors import ModelError
-from animuscle.muscles.force import muscle_force
+from animuscle.io.osim import read_osim
+from animuscle.muscles import muscle_set_from_osim
+from animuscle.muscles.force import muscle_force, muscle_set_curves
 
 GAIT10 = "opensim_models/Gait10dof18musc/gait10dof18musc.osim"
 
@@ -97,6 +99,21 @@ def test_millard_curves_of_gait10dof18musc(data_dir):
         _sweep(fam.velocity, mu.getForceVelocityCurve(), np.linspace(-1.1, 1.1, 221))
         _sweep(fam.passive, mu.getFiberForceLengthCurve(), np.linspace(0.8, 2.0, 241))
         _sweep(fam.tendon, mu.getTendonForceLengthCurve(), np.linspace(0.98, 1.1, 241))
+
+
+@pytest.mark.realdata
+def test_curves_of_an_imported_set_are_opensims(data_dir):
+    """muscle_set_curves builds each muscle's four curves from the parameters read_osim found
+    in the file (not from OpenSim's API): they agree with OpenSim's own curves."""
+    _, muscles = _gait10(data_dir)
+    ours = muscle_set_curves(muscle_set_from_osim(read_osim(data_dir / GAIT10)))
+    assert len(ours) == muscles.getSize()
+    for i, fam in enumerate(ours):
+        mu = osim.Millard2012EquilibriumMuscle.safeDownCast(muscles.get(i))
+        _sweep(fam.active, mu.getActiveForceLengthCurve(), np.linspace(0.3, 1.9, 81))
+        _sweep(fam.velocity, mu.getForceVelocityCurve(), np.linspace(-1.1, 1.1, 81))
+        _sweep(fam.passive, mu.getFiberForceLengthCurve(), np.linspace(0.8, 2.0, 81))
+        _sweep(fam.tendon, mu.getTendonForceLengthCurve(), np.linspace(0.98, 1.1, 81))
 
 
 def _random_states(model, muscles, n, seed, speeds=True):

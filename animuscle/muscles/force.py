@@ -41,18 +41,24 @@ F_a = F_max f_L f_V cos α and the passive force F_p = F_max f_PE cos α, both (
 n_muscles) in N; the force with activation a is then a F_a + F_p (rigid tendon). OpenSim's
 Static Optimization uses F_a (``calcInextensibleTendonActiveFiberForce``) and leaves F_p
 out of its moment balance.
+
+:func:`muscle_set_curves` builds each muscle's curve family from a :class:`MuscleSet`'s
+``curve_parameters`` and :func:`muscle_set_force` applies :func:`muscle_force` with a set's
+parameters to its path geometry.
 """
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 
+from ..bondgraph.library import hill
 from ..errors import ModelError
 
-__all__ = ["MAX_PENNATION", "MuscleForces", "muscle_force"]
+__all__ = ["MAX_PENNATION", "MuscleForces", "muscle_force", "muscle_set_curves", "muscle_set_force"]
 
 MAX_PENNATION = float(np.arccos(0.1))   # rad, OpenSim Millard2012EquilibriumMuscle's default
 
@@ -248,3 +254,63 @@ def muscle_force(musculotendon_length, musculotendon_velocity, *, max_isometric_
                         active_force_length=fl, force_velocity=fv, passive_force_length=fpe,
                         active_force_per_activation=f_active, passive_force=f_passive,
                         force=a * f_active + f_passive, equilibrium_error=error)
+
+
+# OpenSim's Millard2012 curve elements -> the hill module's constructors. The properties an
+# .osim states are named as the constructors' keyword arguments; absent ones keep the defaults
+# (OpenSim 4.6's).
+_MILLARD = {"ActiveForceLengthCurve": ("active", hill.millard_active_force_length_curve),
+            "ForceVelocityCurve": ("velocity", hill.millard_force_velocity_curve),
+            "FiberForceLengthCurve": ("passive", hill.millard_fibre_force_length_curve),
+            "TendonForceLengthCurve": ("tendon", hill.millard_tendon_force_length_curve)}
+
+
+def _millard(parameters: Mapping) -> hill.MillardCurves:
+    kwargs = {}
+    for element, (field, make) in _MILLARD.items():
+        given = dict(parameters.get(element, {}))
+        try:
+            kwargs[field] = make(**given)
+        except TypeError as exc:
+            raise ModelError(f"{element}: unsupported property ({exc})") from None
+    return hill.MillardCurves(**kwargs)
+
+
+@lru_cache(maxsize=16)
+def muscle_set_curves(muscles) -> tuple:
+    """One curve family per muscle of ``muscles`` (a :class:`~animuscle.muscles.MuscleSet`), from
+    its ``curve_family`` and ``curve_parameters``; muscles with equal parameters share one object
+    (so :func:`muscle_force` evaluates them together). Only ``"Millard2012"`` is supported;
+    another family raises :class:`ModelError` naming it."""
+    if muscles.curve_family != "Millard2012":
+        raise ModelError(f"muscle curve family {muscles.curve_family!r} is not supported "
+                         "(supported: Millard2012)")
+    shared: dict = {}
+    out = []
+    for name, params in zip(muscles.names, muscles.curve_parameters, strict=True):
+        key = repr(sorted((k, sorted(v.items())) for k, v in params.items() if k in _MILLARD))
+        if key not in shared:
+            try:
+                shared[key] = _millard(params)
+            except ModelError as exc:
+                raise ModelError(f"muscle {name!r}: {exc}") from None
+        out.append(shared[key])
+    return tuple(out)
+
+
+def muscle_set_force(muscles, geometry, *, activation=None, tendon: str = "rigid",
+                     opensim_pennation: bool = False) -> MuscleForces:
+    """:func:`muscle_force` of every muscle of ``muscles`` along ``geometry`` (a
+    :class:`~animuscle.muscles.PathGeometry` with lengthening velocities), with the set's
+    F_max, l_opt, l_TS, α_opt, v_max and curves."""
+    if geometry.lengthening_velocity is None:
+        raise ModelError("muscle_set_force needs the lengthening velocity: give path_geometry qdot")
+    if tuple(geometry.muscles) != muscles.names:
+        raise ModelError("muscle_set_force: the geometry's muscles are not the set's")
+    return muscle_force(geometry.length, geometry.lengthening_velocity,
+                        max_isometric_force=muscles.f_max,
+                        optimal_fibre_length=muscles.optimal_fibre_length,
+                        tendon_slack_length=muscles.tendon_slack_length,
+                        pennation_at_optimal=muscles.pennation_at_optimum,
+                        max_contraction_velocity=muscles.v_max, curves=list(muscle_set_curves(muscles)),
+                        activation=activation, tendon=tendon, opensim_pennation=opensim_pennation)

@@ -87,7 +87,9 @@ class MovingLocation:
 class PathPoint:
     """A path point: ``name``, the ``segment`` (body) it is fixed in, its ``location`` (3,) m in that
     segment's frame (for a moving point, its location at the default pose, for information only),
-    and optionally a ``conditional`` range or a ``moving`` location."""
+    and optionally a ``conditional`` range, a ``moving`` location, or both (a moving point present
+    only over a range: OpenSim has no such point; the default set's knee-compensated via points
+    are, see :mod:`animuscle.muscles.sagittal`)."""
 
     name: str
     segment: str
@@ -101,8 +103,6 @@ class PathPoint:
             raise ModelError(f"path point {self.name!r}: location must be 3 finite numbers")
         loc.flags.writeable = False
         object.__setattr__(self, "location", loc)
-        if self.conditional is not None and self.moving is not None:
-            raise ModelError(f"path point {self.name!r} cannot be both conditional and moving")
 
 
 @dataclass(frozen=True)
