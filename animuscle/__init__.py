@@ -11,8 +11,6 @@ if not hasattr(_native, "basis_functions"):  # the C++ sources' folder, not the 
         f"animuscle's compiled module is missing: this is the source tree at {__path__[0]}; "
         "install the package (pip install .) and import it from outside the source folder")
 
-from . import muscles
-from .analysis import TrialAnalysis, analyze_trial
 from .errors import (
     AnimuscleError,
     C3DError,
@@ -27,10 +25,35 @@ from .errors import (
     StorageError,
     SubjectError,
 )
-from .skeleton import COORDINATES, SEGMENTS, SagittalModel, Wrench, inverse_dynamics
-from .spline_solid import BSplineSolid
-from .trial import Event, ForcePlate, Trial, load_trial
-from .validation import TrialValidation, validate_trial
+
+# The rest of the API is imported on first use (PEP 562): the command's start-up and any
+# ``import animuscle`` then pay only for what they touch (scipy.signal alone takes seconds).
+_LAZY = {
+    "TrialAnalysis": "analysis", "analyze_trial": "analysis",
+    "COORDINATES": "skeleton", "SEGMENTS": "skeleton", "SagittalModel": "skeleton",
+    "Wrench": "skeleton", "inverse_dynamics": "skeleton",
+    "BSplineSolid": "spline_solid",
+    "Event": "trial", "ForcePlate": "trial", "Trial": "trial", "load_trial": "trial",
+    "TrialValidation": "validation", "validate_trial": "validation",
+}
+_SUBMODULES = ("muscles",)
+
+
+def __getattr__(name: str):
+    import importlib
+
+    if name in _SUBMODULES:
+        return importlib.import_module(f".{name}", __name__)
+    if name in _LAZY:
+        value = getattr(importlib.import_module(f".{_LAZY[name]}", __name__), name)
+        globals()[name] = value
+        return value
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
+def __dir__():
+    return sorted(set(globals()) | set(_LAZY) | set(_SUBMODULES))
+
 
 __version__ = "0.1.0"
 
