@@ -36,10 +36,12 @@ import numpy as np
 from .axes import axis_name, forward_direction, vertical_direction
 from .errors import C3DError, GapError, MarkerSetError
 from .io.c3d import (
+    COMPUTED_PLATE_TYPES,
     marker_points,
     numbers,
     parameter,
     plate_samples,
+    plate_types,
     read_c3d,
     strings,
     subject_mass_height,
@@ -391,7 +393,9 @@ def load_trial(path, mass: float | None = None, *, max_gap: float = 0.1) -> Tria
     layout = inspect_c3d(path)
     plate_group = layout.params.get("FORCE_PLATFORM", {})
     with_plates = "USED" in plate_group and layout.first_number("FORCE_PLATFORM", "USED") not in (None, 0.0)
-    c = read_c3d(path, with_plates)
+    c = read_c3d(path, False)
+    if with_plates and any(t not in COMPUTED_PLATE_TYPES for t in plate_types(c["parameters"])):
+        c = read_c3d(path, True)  # types 1 and 3 come from ezc3d's own extraction
     params = c["parameters"]
     header = c["header"]
 

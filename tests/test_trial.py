@@ -403,6 +403,29 @@ def test_gaps_are_reported_and_everything_else_is_filled(data_dir, row):
 
 
 @pytest.mark.realdata
+@pytest.mark.parametrize("row", with_plates)
+def test_plate_wrenches_equal_ezc3ds_extraction(data_dir, row):
+    """Our type-2/4 plate computation from the analog channels against ezc3d's own force-platform
+    extraction (extract_forceplat_data=True), every plate of every file with plates: force,
+    moment, centre of pressure and free moment to 1e-9 of each quantity's largest value, NaN
+    (F_z = 0) in the same samples."""
+    from animuscle.io.c3d import COMPUTED_PLATE_TYPES, _computed_wrenches, plate_types
+
+    c = ezc3d.c3d(str(data_dir / row["file"]), extract_forceplat_data=True)
+    kinds = plate_types(c["parameters"])
+    assert kinds and set(kinds) <= set(COMPUTED_PLATE_TYPES)
+    analogs = np.asarray(c["data"]["analogs"], dtype=float)[0]
+    for i, theirs in enumerate(c["data"]["platform"]):
+        ours = _computed_wrenches(row["file"], c["parameters"], analogs, i)
+        for key in ("force", "moment", "center_of_pressure", "Tz"):
+            a, b = ours[key], np.asarray(theirs[key]).T
+            assert np.array_equal(np.isfinite(a), np.isfinite(b)), (i, key)
+            ok = np.isfinite(b)
+            assert np.abs(a[ok] - b[ok]).max(initial=0.0) <= 1e-9 * max(np.abs(b[ok]).max(initial=0.0), 1.0)
+        np.testing.assert_array_equal(ours["corners"], np.asarray(theirs["corners"]).T)
+
+
+@pytest.mark.realdata
 def test_markers_match_ezc3d_rotated_and_in_metres(data_dir):
     path = data_dir / "ezc3d_testfiles" / "BTS.c3d"
     trial = _load(path)

@@ -5,7 +5,8 @@ has checked it, so that ezc3d cannot crash on it) and turns its exceptions into
 :class:`~animuscle.errors.C3DError`. The other functions read that ezc3d object:
 
 - :func:`marker_points`: the 3D points that are positions, in m, NaN where missing;
-- :func:`plate_samples`: each force plate's analog-rate samples, N, N·m, m;
+- :func:`plate_samples`: each force plate's analog-rate samples, N, N·m, m (types 2 and 4
+  computed from the analog channels, others through ezc3d's extraction);
 - :func:`subject_mass_height`: the subject's mass (kg) and height (m) where the file has them;
 - :func:`parameter`, :func:`strings`, :func:`numbers`: parameter values by group and name.
 
@@ -24,8 +25,8 @@ import numpy as np
 from ..errors import C3DError, ForcePlateError, GapError, MarkerSetError
 from ..skeleton.anthropometry import BODY_MASS_RANGE
 
-__all__ = ["marker_points", "numbers", "parameter", "plate_samples", "read_c3d", "strings",
-           "subject_mass_height"]
+__all__ = ["COMPUTED_PLATE_TYPES", "marker_points", "numbers", "parameter", "plate_samples",
+           "plate_types", "read_c3d", "strings", "subject_mass_height"]
 
 _LENGTH_UNITS = {"mm": 1e-3, "cm": 1e-2, "dm": 1e-1, "m": 1.0, "in": 0.0254, "inch": 0.0254}
 _FORCE_UNITS = {"n": 1.0, "kn": 1e3}
@@ -143,41 +144,141 @@ def marker_points(c, where: str) -> tuple[list[str], np.ndarray, np.ndarray]:
     return labels, pts, valid
 
 
-def plate_samples(where: str, c, n_frames: int) -> list[dict]:
-    """Every plate's analog-rate samples from ezc3d, in SI units and in the lab frame.
+#: Plate types whose wrenches :func:`plate_samples` computes from the analog channels itself
+#: (six channels Fx, Fy, Fz, Mx, My, Mz; type 4 through its calibration matrix); files with
+#: another type are read with ezc3d's own extraction.
+COMPUTED_PLATE_TYPES = (2, 4)
 
+
+def _plate_parameters(where: str, params, i: int) -> dict:
+    """Plate i's type, 0-based channels, corners (4, 3), origin (3,) and calibration matrix."""
+    def values(name, shape):
+        v = parameter(params, "FORCE_PLATFORM", name)
+        a = np.asarray(v if v is not None else [], dtype=np.float64)
+        if a.ndim != len(shape) + 1 or a.shape[-1] <= i or any(
+                a.shape[d] < n for d, n in enumerate(shape)):
+            raise ForcePlateError(f"{where}: force plate {i}: FORCE_PLATFORM:{name} is missing or "
+                                  f"too short (shape {a.shape})")
+        return a[(*(slice(0, n) for n in shape), i)]
+    kind = int(np.ravel(parameter(params, "FORCE_PLATFORM", "TYPE"))[i])
+    channel = values("CHANNEL", (6,)).astype(np.int64) - 1
+    # CORNERS[j, c, i]: component j of corner c; ORIGIN[j, i]; CAL_MATRIX[r, c, i] (C3D's
+    # first-index-fastest layout as ezc3d returns it)
+    corners = values("CORNERS", (3, 4)).T
+    origin = values("ORIGIN", (3,)).copy()
+    if origin[2] > 0.0:  # the C3D convention puts the transducer below the surface: z <= 0
+        origin = -origin
+    cal = values("CAL_MATRIX", (6, 6)) if kind == 4 else np.eye(6)
+    return {"type": kind, "channel": channel, "corners": corners, "origin": origin, "cal": cal}
+
+
+def _plate_frame(corners: np.ndarray) -> np.ndarray:
+    """The plate's axes in the lab (3, 3), columns x, y, z: x from corner 2 to corner 1, y towards
+    corner 1 from corner 4 made orthogonal, z = x × y (the C3D corner order)."""
+    x = corners[0] - corners[1]
+    y = corners[0] - corners[3]
+    z = np.cross(x, y)
+    y = np.cross(z, x)
+    return np.stack([v / np.linalg.norm(v) for v in (x, y, z)], axis=1)
+
+
+def _computed_wrenches(where: str, params, analogs: np.ndarray, i: int) -> dict:
+    """Plate i's force, moment about its centre, centre of pressure and free moment, all
+    (n_samples, 3) in the file's units and the lab frame, from its analog channels
+    ``analogs`` (n_channels, n_samples), as the C3D force-plate description defines them
+    for types 2 and 4: (F, M_o) = C · channels (C = I for type 2), M = M_o + F × o (o the
+    transducer origin from the plate's centre, plate frame), CoP = (−M_y / F_z, M_x / F_z, 0),
+    free moment T = M + F × CoP, each turned into the lab by the plate's axes R and the
+    centre of pressure moved to the corners' mean."""
+    p = _plate_parameters(where, params, i)
+    if np.any((p["channel"] < 0) | (p["channel"] >= analogs.shape[0])):
+        raise ForcePlateError(f"{where}: force plate {i}: FORCE_PLATFORM:CHANNEL names channels "
+                              f"{(p['channel'] + 1).tolist()}, the file has {analogs.shape[0]}")
+    data = p["cal"] @ analogs[p["channel"]]                               # (6, n)
+    force, moment = data[:3], data[3:] + np.cross(data[:3], p["origin"], axis=0)
+    R = _plate_frame(p["corners"])
+    with np.errstate(divide="ignore", invalid="ignore"):  # undefined where F_z = 0, as in ezc3d
+        cop = np.stack([-moment[1] / force[2], moment[0] / force[2], np.zeros(force.shape[1])])
+        free = moment + np.cross(force, cop, axis=0)
+        return {"force": (R @ force).T, "moment": (R @ moment).T,
+                "center_of_pressure": (R @ cop).T + p["corners"].mean(axis=0), "Tz": (R @ free).T,
+                "corners": p["corners"]}
+
+
+def plate_types(params) -> tuple[int, ...]:
+    """The FORCE_PLATFORM:TYPE of each used plate (empty when the file has none)."""
+    used = numbers(parameter(params, "FORCE_PLATFORM", "USED"))
+    kinds = numbers(parameter(params, "FORCE_PLATFORM", "TYPE"))
+    if used is None or used[0] <= 0 or kinds is None:
+        return ()
+    return tuple(int(t) for t in kinds[: int(used[0])])
+
+
+def plate_samples(where: str, c, n_frames: int) -> list[dict]:
+    """Every plate's analog-rate samples, in SI units and in the lab frame.
+
+    ``c``: the ezc3d object. Plates of :data:`COMPUTED_PLATE_TYPES` are computed from its
+    analog channels (:func:`_computed_wrenches`, equal to ezc3d's extraction to round-off and
+    much faster); any other type needs ``c`` read with ezc3d's force-platform extraction.
     n_frames : the point frames to keep. Returns dicts of force (N), moment (N·m, about the
     plate's centre), cop (m) and free_moment (N·m), each (n_frames * k, 3), corners (4, 3)
     m, k, the number of analog samples per point frame (from the header's frame count),
-    and index, the 0-based plate number. The force is the one ezc3d reports, not yet
+    and index, the 0-based plate number. The force is the one the plate measures, not yet
     signed as the force on the body.
     """
+    params = c["parameters"]
     points = c["header"]["points"]
     n_header_frames = int(points["last_frame"]) - int(points["first_frame"]) + 1
+    kinds = plate_types(params)
+    extracted = c["data"].get("platform", [])
+    if any(t not in COMPUTED_PLATE_TYPES for t in kinds) and len(extracted) < len(kinds):
+        raise ForcePlateError(f"{where}: force plate types {list(kinds)} need ezc3d's extraction")
+    analogs = None
     out = []
-    for i, fp in enumerate(c["data"].get("platform", [])):
-        pos_f = _LENGTH_UNITS.get(str(fp["unit_position"]).strip().lower())
-        force_f = _FORCE_UNITS.get(str(fp["unit_force"]).strip().lower())
+    for i, kind in enumerate(kinds):
+        if kind in COMPUTED_PLATE_TYPES:
+            if analogs is None:
+                analogs = np.asarray(c["data"]["analogs"], dtype=np.float64)[0]
+            fp = _computed_wrenches(where, params, analogs, i)
+            pos_unit, force_unit = _point_units(params), _plate_force_units(params)
+        else:
+            fp = extracted[i]
+            pos_unit, force_unit = str(fp["unit_position"]), str(fp["unit_force"])
+            fp = {k: np.asarray(fp[k], dtype=np.float64).T for k in
+                  ("force", "moment", "center_of_pressure", "Tz", "corners")}
+        pos_f = _LENGTH_UNITS.get(pos_unit.strip().lower())
+        force_f = _FORCE_UNITS.get(force_unit.strip().lower())
         if pos_f is None or force_f is None:
-            raise ForcePlateError(f"{where}: force plate {i}: unknown units "
-                                  f"{fp['unit_force']!r} / {fp['unit_position']!r}")
-        F = np.asarray(fp["force"], dtype=np.float64).T * force_f
+            raise ForcePlateError(f"{where}: force plate {i}: unknown units {force_unit!r} / {pos_unit!r}")
+        F = fp["force"] * force_f
         k = F.shape[0] // max(n_header_frames, 1)
         if k < 1:
             raise ForcePlateError(f"{where}: force plate {i} has no analog samples")
         m = n_frames * k
         sample = {
             "force": F[:m],
-            "moment": np.asarray(fp["moment"], dtype=np.float64).T[:m] * (force_f * pos_f),  # N·mm -> N·m
-            "cop": np.asarray(fp["center_of_pressure"], dtype=np.float64).T[:m] * pos_f,
-            "free_moment": np.asarray(fp["Tz"], dtype=np.float64).T[:m] * (force_f * pos_f),
-            "corners": np.asarray(fp["corners"], dtype=np.float64).T * pos_f,
+            "moment": fp["moment"][:m] * (force_f * pos_f),  # e.g. N·mm -> N·m
+            "cop": fp["center_of_pressure"][:m] * pos_f,
+            "free_moment": fp["Tz"][:m] * (force_f * pos_f),
+            "corners": fp["corners"] * pos_f,
             "k": k, "index": i}
         if not (np.isfinite(sample["force"]).all() and np.isfinite(sample["moment"]).all()
                 and np.isfinite(sample["corners"]).all()):
             raise ForcePlateError(f"{where}: force plate {i} has non-finite force, moment or corners")
         out.append(sample)
     return out
+
+
+def _point_units(params) -> str:
+    """POINT:UNITS (ezc3d's rule for plate positions: metres when absent)."""
+    units = strings(parameter(params, "POINT", "UNITS"))
+    return units[0] if units else "m"
+
+
+def _plate_force_units(params) -> str:
+    """FORCE_PLATFORM:UNITS (newtons when absent)."""
+    units = strings(parameter(params, "FORCE_PLATFORM", "UNITS"))
+    return units[0] if units else "N"
 
 
 def subject_mass_height(params) -> tuple[float | None, float | None]:
