@@ -25,6 +25,7 @@ lowered instead: ω = tan(π · cutoff / rate) · C.
 from __future__ import annotations
 
 import math
+from functools import lru_cache
 
 import numpy as np
 
@@ -136,7 +137,19 @@ def _zero_lag(x, rate: float, cutoff: float, order: int, axis: int, btype: str) 
         first = np.argwhere(bad)[0]
         raise GapError(f"{name}: the signal has {int(bad.sum())} missing or infinite samples "
                        f"(first at index {tuple(int(i) for i in first)}): fill the gaps before filtering")
-    from scipy.signal import butter, filtfilt  # scipy.signal takes a second to import
+    from scipy.signal import filtfilt  # scipy.signal takes a second to import
 
-    b, a = butter(n_design, fc, btype=btype, fs=rate)
+    b, a = _butter(n_design, fc, btype, float(rate))
     return filtfilt(b, a, arr, axis=axis, padlen=padlen)
+
+
+@lru_cache(maxsize=64)
+def _butter(n: int, fc: float, btype: str, rate: float):
+    """The Butterworth design (b, a), once per (order, cut-off, type, rate): a trial filters
+    a few dozen signals with the same few designs, and designing costs about 1 ms."""
+    from scipy.signal import butter
+
+    b, a = butter(n, fc, btype=btype, fs=rate)
+    b.flags.writeable = False
+    a.flags.writeable = False
+    return b, a

@@ -170,12 +170,22 @@ def _valid_window(pts: dict, path: str, rate: float) -> slice:
     return slice(start, stop)
 
 
+def _lowpass_all(arrays: Mapping[str, np.ndarray], rate: float, cutoff: float) -> dict:
+    """:func:`lowpass` of every (n, 3) array at once: one filter call over their columns (the
+    filter acts on each column alone, so this equals filtering them one by one)."""
+    if not arrays:
+        return {}
+    out = lowpass(np.concatenate(list(arrays.values()), axis=1), rate, cutoff)
+    return {k: out[:, 3 * i:3 * i + 3] for i, k in enumerate(arrays)}
+
+
 def sagittal_points(trial, cutoff: float = 6.0, table: str = DEFAULT_TABLE) -> SagittalPoints:
     """Filtered joint centres and foot points of a trial, projected on the sagittal plane."""
     path = getattr(trial, "path", "trial")
     pts = _resolve(trial.landmarks, path)
     window = _valid_window(pts, path, trial.rate)
-    f = {k: (None if v is None else lowpass(v[window], trial.rate, cutoff)) for k, v in pts.items()}
+    f = {k: None for k, v in pts.items() if v is None}
+    f.update(_lowpass_all({k: v[window] for k, v in pts.items() if v is not None}, trial.rate, cutoff))
     two = lambda a: np.ascontiguousarray(a[:, :2])  # noqa: E731
     mid_hip = 0.5 * (f["hip_r"] + f["hip_l"])
     # Lengths in the sagittal projection: lateral markers (knee, ankle) sit off the
@@ -192,8 +202,9 @@ def sagittal_points(trial, cutoff: float = 6.0, table: str = DEFAULT_TABLE) -> S
         axis, top = two(f["pelvis_up"]), None
     frames = np.arange(window.start, window.stop)
     hat_com = upper_body_centre_of_mass(
-        {k: lowpass(v[window], trial.rate, cutoff) for k, v in trial.landmarks.items()
-         if k in _UPPER_BODY and np.all(np.isfinite(v[window]))}, mid_hip, table)
+        _lowpass_all({k: v[window] for k, v in trial.landmarks.items()
+                      if k in _UPPER_BODY and np.all(np.isfinite(v[window]))}, trial.rate, cutoff),
+        mid_hip, table)
     return SagittalPoints(
         hip={s: two(f[f"hip_{s}"]) for s in SIDES},
         knee={s: two(f[f"knee_{s}"]) for s in SIDES},
