@@ -29,6 +29,7 @@ examples:
   animuscle blend walk.c3d --keys every:10 -o inbetween.usdc --json
                                                fill every 10th frame's gaps three ways, scored
   animuscle demo -o demo/                      the whole pipeline on the bundled synthetic walk
+  animuscle batch data/ -o out/ --resume       every clip under data/ on a local Dask cluster
 """
 
 
@@ -53,6 +54,17 @@ examples:
   animuscle blend slow.c3d fast.c3d --from 1.03 --to auto --window 0.4 -o slow_to_fast.png
       into fast.c3d at the frame whose pose and velocity best match slow.c3d's at 1.03 s
       (to_s in --json); the figure shows every method's angles, foot height and slide
+"""
+
+
+BATCH_EXAMPLES = """\
+examples:
+  animuscle batch ../shared/data -o batch_out
+      every C3D under the folder: analysis CSV and GRF validation per clip, the summary
+  animuscle batch sessions/*.c3d -o out --steps analyze,validate,export --workers 2 --resume
+      also USD per clip; skip the clips a previous (even killed) run finished
+  animuscle batch clips.txt -o out --scheduler tcp://10.0.0.5:8786 --json
+      the clips listed in clips.txt on a running Dask cluster (dask scheduler / dask worker)
 """
 
 
@@ -206,6 +218,34 @@ def build_parser() -> argparse.ArgumentParser:
     _usd_options(p)
     p.add_argument("--force", action="store_true", help="replace existing outputs")
     _model_options(p)
+    _common(p)
+
+    p = sub.add_parser("batch", help="many clips on a Dask cluster (local by default); resumable",
+                       description=textwrap.fill(
+                           "Runs the steps on every clip, one Dask task per clip: a local cluster of "
+                           "single-threaded worker processes on loopback, or the running cluster at "
+                           "--scheduler. OUT/clips/<clip>/ holds each clip's outputs and its "
+                           "manifest, written atomically (a killed batch leaves no partial clip); "
+                           "OUT/summary.csv and OUT/summary.json (strict JSON), one row per clip with "
+                           "its figures or its one-line error. Exit status 1 if any clip failed.",
+                           80, break_on_hyphens=False),
+                       epilog=BATCH_EXAMPLES, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("inputs", nargs="+", metavar="INPUT",
+                   help="C3D files, folders (searched recursively), glob patterns, or manifests "
+                        "(.txt, one path per line, relative to the manifest)")
+    p.add_argument("-o", "--output", type=Path, required=True, metavar="OUT", help="output folder")
+    p.add_argument("--steps", default="analyze,validate", metavar="STEP,...",
+                   help="comma-separated, run in this order on each clip: analyze (CSV), validate "
+                        "(GRF against the plates, JSON), export (USD .usdc) (default analyze,validate)")
+    p.add_argument("--workers", type=int, default=None, metavar="N",
+                   help="worker processes of the local cluster (default: the machine's cores)")
+    p.add_argument("--scheduler", metavar="ADDRESS",
+                   help="a running Dask scheduler (e.g. tcp://10.0.0.5:8786) instead of a local cluster")
+    p.add_argument("--resume", action="store_true",
+                   help="skip clips whose outputs are complete (same steps and options); run the rest")
+    p.add_argument("--plots", action="store_true", help="also each clip's PNG figures")
+    p.add_argument("--mass", type=float, metavar="KG",
+                   help="subject mass in kg, for every clip (overrides the files' own)")
     _common(p)
     return parser
 
@@ -625,9 +665,66 @@ def cmd_blend(args) -> int:
     return 0
 
 
+# ---------------------------------------------------------------------------- batch
+
+def _batch_export(a, clip_dir: Path, stem: str, options) -> dict:
+    """The batch's export step: the clip as USD (``<stem>.usdc``, Z up, metres)."""
+    from exporters.usd import write_usd
+
+    from .scene import build_scene
+
+    summary = write_usd(build_scene(a), clip_dir / f"{stem}.usdc")
+    return {"usd_frames": summary["frames"], "outputs": [Path(summary["path"]).name]}
+
+
+def cmd_batch(args) -> int:
+    import os
+
+    from .batch import STEPS, collect_inputs, run_batch
+
+    registry = {**STEPS, "export": _batch_export}
+    steps = [s.strip() for s in args.steps.split(",") if s.strip()]
+    unknown = [s for s in steps if s not in registry]
+    if unknown or not steps:
+        raise AnimuscleError(f"--steps: unknown step {', '.join(map(repr, unknown)) or '(none)'}; "
+                             f"steps: {', '.join(registry)}")
+    if args.mass is not None:
+        from .skeleton.anthropometry import check_body_mass
+
+        check_body_mass(args.mass, "--mass")
+    workers = args.workers if args.workers is not None else (os.cpu_count() or 1)
+    if workers < 1:
+        raise AnimuscleError(f"--workers must be at least 1, got {workers}")
+    inputs = collect_inputs(args.inputs)
+    options = {"plots": bool(args.plots), "mass": args.mass}
+
+    def announce(link):
+        if not args.quiet and not args.json and link:
+            print(f"dask dashboard: {link}", file=sys.stderr)
+
+    def progress(stream, total):
+        return _progress(stream, args, total=total, desc="batch", unit="clip")
+
+    records = run_batch(inputs, args.output, steps=steps, options=options, registry=registry,
+                        workers=workers, scheduler=args.scheduler, resume=args.resume,
+                        progress=progress, on_start=announce)
+    failed = [r for r in records if r.status == "failed"]
+    counts = {s: sum(r.status == s for r in records) for s in ("done", "skipped", "failed")}
+    if args.json:
+        print(json.dumps({"output": str(args.output), "steps": steps, "clips": len(records), **counts,
+                          "failures": [{"clip": r.clip, "file": r.file, "error": r.error} for r in failed],
+                          "summary": [str(args.output / "summary.csv"), str(args.output / "summary.json")]}))
+    elif not args.quiet:
+        print(f"{len(records)} clips: {counts['done']} done, {counts['skipped']} already complete, "
+              f"{counts['failed']} failed; summary in {args.output / 'summary.csv'}")
+        for r in failed:
+            print(f"failed: {r.clip}: {r.error}")
+    return 1 if failed else 0
+
+
 COMMANDS = {"info": cmd_info, "analyze": cmd_analyze, "validate": cmd_validate,
             "export": cmd_export, "demo": cmd_demo,
-            "sit-to-stand": cmd_sit_to_stand, "blend": cmd_blend}
+            "sit-to-stand": cmd_sit_to_stand, "blend": cmd_blend, "batch": cmd_batch}
 
 
 def main(argv=None) -> int:
