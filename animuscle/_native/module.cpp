@@ -66,6 +66,28 @@ animuscle::PlanarTree tree_view(const iarray& parent, const iarray& joint_segmen
             angle_map.data(),     com.data(),           joint.data()};
 }
 
+// The moving joints, if any: joint_coordinate (n_segments,) into the tree, and the view of
+// joint_path (n_frames, n_segments, 3, 2); both or neither (then every joint is fixed).
+animuscle::JointPaths joint_paths(animuscle::PlanarTree& tree, py::ssize_t n_frames,
+                                  const std::optional<iarray>& joint_coordinate,
+                                  const std::optional<farray>& joint_path) {
+    require(joint_coordinate.has_value() == joint_path.has_value(),
+            "joint_coordinate and joint_path go together");
+    if (!joint_coordinate) return {};
+    const py::ssize_t ns = tree.n_segments;
+    require(joint_coordinate->ndim() == 1 && joint_coordinate->shape(0) == ns,
+            "joint_coordinate must be (n_segments,)");
+    const std::int64_t* k = joint_coordinate->data();
+    for (py::ssize_t i = 0; i < ns; ++i)
+        require(k[i] < tree.n_coordinates && (k[i] < 0 || tree.parent[i] >= 0),
+                "joint_coordinate must name a coordinate, and only for a segment with a parent");
+    require(joint_path->ndim() == 4 && joint_path->shape(0) == n_frames &&
+                joint_path->shape(1) == ns && joint_path->shape(2) == 3 && joint_path->shape(3) == 2,
+            "joint_path must be (n_frames, n_segments, 3, 2)");
+    tree.joint_coordinate = k;
+    return {joint_path->data()};
+}
+
 // The number of frames of q, qd, qdd, which must all be (n_frames, n_coordinates).
 py::ssize_t state_frames(const animuscle::PlanarTree& tree, const farray& q, const farray& qd,
                          const farray& qdd) {
@@ -80,9 +102,12 @@ py::ssize_t state_frames(const animuscle::PlanarTree& tree, const farray& q, con
 
 py::tuple planar_kinematics(const iarray& parent, const iarray& joint_segment,
                             const farray& angle_map, const farray& com, const farray& joint,
-                            const farray& q, const farray& qd, const farray& qdd) {
-    const auto tree = tree_view(parent, joint_segment, angle_map, com, joint);
+                            const farray& q, const farray& qd, const farray& qdd,
+                            const std::optional<iarray>& joint_coordinate,
+                            const std::optional<farray>& joint_path) {
+    auto tree = tree_view(parent, joint_segment, angle_map, com, joint);
     const py::ssize_t n = state_frames(tree, q, qd, qdd), ns = tree.n_segments;
+    const auto paths = joint_paths(tree, n, joint_coordinate, joint_path);
     const py::ssize_t two = 2;
     py::array_t<double> angle({n, ns}), omega({n, ns}), alpha({n, ns});
     py::array_t<double> origin({n, ns, two}), origin_vel({n, ns, two}), origin_acc({n, ns, two});
@@ -96,7 +121,7 @@ py::tuple planar_kinematics(const iarray& parent, const iarray& joint_segment,
     const double *qp = q.data(), *qdp = qd.data(), *qddp = qdd.data();
     {
         const py::gil_scoped_release release;  // safe: no Python objects touched below
-        animuscle::planar_kinematics(tree, n, qp, qdp, qddp, out);
+        animuscle::planar_kinematics(tree, n, qp, qdp, qddp, paths, out);
     }
     return py::make_tuple(angle, omega, alpha, origin, origin_vel, origin_acc, com_pos, com_vel,
                           com_acc, rotation);
@@ -107,13 +132,15 @@ py::array_t<double> planar_inverse_dynamics(
     const farray& mass, const farray& inertia, const farray& com, const farray& joint,
     double gravity, const farray& q, const farray& qd, const farray& qdd,
     const iarray& load_segment, const farray& load_force, const farray& load_point,
-    const farray& load_moment) {
-    const auto tree = tree_view(parent, joint_segment, angle_map, com, joint);
+    const farray& load_moment, const std::optional<iarray>& joint_coordinate,
+    const std::optional<farray>& joint_path) {
+    auto tree = tree_view(parent, joint_segment, angle_map, com, joint);
     const py::ssize_t ns = tree.n_segments, nq = tree.n_coordinates;
     require(mass.ndim() == 1 && mass.shape(0) == ns && inertia.ndim() == 1 &&
                 inertia.shape(0) == ns,
             "one mass and inertia per segment");
     const py::ssize_t n = state_frames(tree, q, qd, qdd);
+    const auto paths = joint_paths(tree, n, joint_coordinate, joint_path);
     const py::ssize_t nl = load_segment.shape(0);
     require(load_force.ndim() == 3 && load_force.shape(0) == n && load_force.shape(1) == nl &&
                 load_point.ndim() == 3 && load_point.shape(0) == n && load_point.shape(1) == nl &&
@@ -128,7 +155,8 @@ py::array_t<double> planar_inverse_dynamics(
     const double *qp = q.data(), *qdp = qd.data(), *qddp = qdd.data();
     {
         const py::gil_scoped_release release;  // safe: no Python objects touched below
-        animuscle::planar_inverse_dynamics(tree, masses, gravity, loads, n, qp, qdp, qddp, out);
+        animuscle::planar_inverse_dynamics(tree, masses, gravity, loads, n, qp, qdp, qddp, paths,
+                                           out);
     }
     return tau;
 }
@@ -368,22 +396,27 @@ values (n, n_derivs + 1, degree + 1) with values[k, d, j] the d-th derivative of
 N_{span[k] - degree + j}(x[k]). Arguments are trusted: validate them in Python.)doc");
     m.def("planar_kinematics", &planar_kinematics, py::arg("parent"), py::arg("joint_segment"),
           py::arg("angle_map"), py::arg("com"), py::arg("joint"), py::arg("q"), py::arg("qd"),
-          py::arg("qdd"),
+          py::arg("qdd"), py::arg("joint_coordinate") = py::none(),
+          py::arg("joint_path") = py::none(),
           R"doc(Forward kinematics of every segment of a planar tree on a floating base.
 
 q, qd, qdd (n_frames, n_coordinates). Returns the tuple (angle, omega, alpha, origin,
 origin_vel, origin_acc, com, com_vel, com_acc, rotation): the first three
 (n_frames, n_segments) rad, rad/s, rad/s²; the next six (n_frames, n_segments, 2) m,
-m/s, m/s²; rotation (n_frames, n_segments, 2, 2) segment-to-world. See
+m/s, m/s²; rotation (n_frames, n_segments, 2, 2) segment-to-world. Moving joints, if
+any: joint_coordinate (n_segments,) int64 (-1: fixed at joint[i]) and joint_path
+(n_frames, n_segments, 3, 2), the point, d/dq_k and d²/dq_k² in the parent's frame. See
 animuscle.skeleton.model; arguments are trusted (finite states).)doc");
     m.def("planar_inverse_dynamics", &planar_inverse_dynamics, py::arg("parent"),
           py::arg("joint_segment"), py::arg("angle_map"), py::arg("mass"), py::arg("inertia"),
           py::arg("com"), py::arg("joint"), py::arg("gravity"), py::arg("q"), py::arg("qd"),
           py::arg("qdd"), py::arg("load_segment"), py::arg("load_force"), py::arg("load_point"),
-          py::arg("load_moment"),
+          py::arg("load_moment"), py::arg("joint_coordinate") = py::none(),
+          py::arg("joint_path") = py::none(),
           R"doc(Generalised forces (n_frames, n_coordinates) of a planar tree on a floating base.
 
-See animuscle.skeleton.dynamics for the equations; arguments are trusted.)doc");
+Moving joints as in planar_kinematics. See animuscle.skeleton.dynamics for the equations;
+arguments are trusted.)doc");
     m.def("solid_evaluate", &solid_evaluate, py::arg("knots_u"), py::arg("knots_v"),
           py::arg("knots_w"), py::arg("degree"), py::arg("control"), py::arg("uvw"),
           py::arg("jacobian") = false,

@@ -13,7 +13,8 @@ inline double cross(double ax, double ay, double bx, double by) { return ax * by
 
 void planar_inverse_dynamics(const PlanarTree& t, const MassProperties& masses,
                              double gravity, const ExternalLoads& loads, std::int64_t n_frames,
-                             const double* q, const double* qd, const double* qdd, double* tau) {
+                             const double* q, const double* qd, const double* qdd,
+                             const JointPaths& paths, double* tau) {
     const int ns = t.n_segments, nq = t.n_coordinates;
     const PlanarForwardPass pass(t);
     const auto& entries = pass.entries();
@@ -28,9 +29,12 @@ void planar_inverse_dynamics(const PlanarTree& t, const MassProperties& masses,
                                origin_vel.data(), origin_acc.data(), com.data(),
                                com_vel.data(),    com_acc.data()};
     std::vector<double> fx(ns), fy(ns), torque(ns);
+    const bool moving = t.joint_coordinate != nullptr;
+    std::vector<double> jx(moving ? ns : 0), jy(moving ? ns : 0);  // joint forces on each segment
     for (std::int64_t n0 = 0; n0 < n_frames; n0 += block) {
         const std::int64_t m = std::min(block, n_frames - n0);
-        pass.run(m, q + n0 * nq, qd + n0 * nq, qdd + n0 * nq, kin);
+        const JointPaths block_paths{moving ? paths.path + n0 * ns * 6 : nullptr};
+        pass.run(m, q + n0 * nq, qd + n0 * nq, qdd + n0 * nq, block_paths, kin);
         for (std::int64_t f = 0; f < m; ++f) {
             const std::int64_t n = n0 + f;
             const double* o = kin.origin + f * ns * 2;
@@ -66,6 +70,33 @@ void planar_inverse_dynamics(const PlanarTree& t, const MassProperties& masses,
                     const std::int64_t j = t.joint_segment[en.coordinate];
                     out[en.coordinate] -= en.value * (cross(px - o[2 * j], py - o[2 * j + 1], Fx, Fy) + M);
                 }
+            }
+            if (!moving) continue;
+            // Joint forces, leaves first (parents come before their children).
+            for (int i = 0; i < ns; ++i) {
+                jx[i] = fx[i];
+                jy[i] = fy[i];
+            }
+            for (int e = 0; e < loads.n_loads; ++e) {
+                jx[loads.segment[e]] -= loads.force[(n * loads.n_loads + e) * 2];
+                jy[loads.segment[e]] -= loads.force[(n * loads.n_loads + e) * 2 + 1];
+            }
+            for (int i = ns - 1; i > 0; --i) {
+                const std::int64_t p = t.parent[i];
+                if (p < 0) continue;
+                jx[p] += jx[i];
+                jy[p] += jy[i];
+            }
+            const double* cs = kin.cos + f * ns;
+            const double* sn = kin.sin + f * ns;
+            for (int i = 0; i < ns; ++i) {
+                const std::int64_t k = t.joint_coordinate[i];
+                if (k < 0) continue;
+                const std::int64_t p = t.parent[i];
+                const double* slope = paths.path + (n * ns + i) * 6 + 2;
+                const double ux = cs[p] * slope[0] - sn[p] * slope[1];
+                const double uy = sn[p] * slope[0] + cs[p] * slope[1];
+                out[k] += ux * jx[i] + uy * jy[i];
             }
         }
     }

@@ -25,10 +25,14 @@ struct ExternalLoads {
     const double* moment;         // (n_frames, n_loads)
 };
 
-// tau (n_frames, n_coordinates) for q, qd, qdd (n_frames, n_coordinates), C order;
-// gravity (m/s²) acts along -y.
+// tau (n_frames, n_coordinates) for q, qd, qdd (n_frames, n_coordinates), C order, with the
+// moving joints' paths of those frames (planar_kinematics.hpp); gravity (m/s²) acts along -y.
+// A moving joint i driven by q_k adds the work of its joint force along its path,
+// (R_parent p'_i) · F_i, to tau_k, where F_i = sum over the subtree of i of the d'Alembert
+// forces minus the external forces on it (the force the parent exerts on segment i).
 void planar_inverse_dynamics(const PlanarTree& tree, const MassProperties& masses,
                              double gravity, const ExternalLoads& loads, std::int64_t n_frames,
-                             const double* q, const double* qd, const double* qdd, double* tau);
+                             const double* q, const double* qd, const double* qdd,
+                             const JointPaths& paths, double* tau);
 
 }  // namespace animuscle

@@ -26,6 +26,24 @@ inline void fixed_point(double c, double s, double w, double al, const double* l
     pa[1] = a[1] + al * rx - w2 * ry;
 }
 
+// The same for a moving joint of a segment turned by (c, s), at `path` = (p, p', p'') in that
+// segment's frame, driven by a coordinate with rate qd and acceleration qdd (see the header):
+// r = R p, u = R p' qd, po = o + r, pv = v + w z × r + u,
+// pa = a + al z × r - w² r + 2 w z × u + R (p'' qd² + p' qdd).
+inline void moving_point(double c, double s, double w, double al, const double* path, double qd,
+                         double qdd, const double* o, const double* v, const double* a,
+                         double* po, double* pv, double* pa) {
+    fixed_point(c, s, w, al, path, o, v, a, po, pv, pa);
+    const double ux = qd * (c * path[2] - s * path[3]);
+    const double uy = qd * (s * path[2] + c * path[3]);
+    const double bx = path[4] * qd * qd + path[2] * qdd;
+    const double by = path[5] * qd * qd + path[3] * qdd;
+    pv[0] += ux;
+    pv[1] += uy;
+    pa[0] += -2.0 * w * uy + c * bx - s * by;
+    pa[1] += 2.0 * w * ux + s * bx + c * by;
+}
+
 }  // namespace
 
 PlanarForwardPass::PlanarForwardPass(const PlanarTree& tree) : tree_(tree) {
@@ -39,7 +57,8 @@ PlanarForwardPass::PlanarForwardPass(const PlanarTree& tree) : tree_(tree) {
 }
 
 void PlanarForwardPass::run(std::int64_t m, const double* q, const double* qd,
-                            const double* qdd, const KinematicsArrays& out) const {
+                            const double* qdd, const JointPaths& paths,
+                            const KinematicsArrays& out) const {
     const PlanarTree& t = tree_;
     const int ns = t.n_segments, nq = t.n_coordinates;
     // First the angles of all m frames, so that their trigonometry runs vectorised.
@@ -80,8 +99,14 @@ void PlanarForwardPass::run(std::int64_t m, const double* q, const double* qd,
                 a[2 * i + 1] = qddf[1];
                 continue;
             }
-            fixed_point(c[p], s[p], omega[p], alpha[p], t.joint + 2 * i, o + 2 * p, v + 2 * p,
-                        a + 2 * p, o + 2 * i, v + 2 * i, a + 2 * i);
+            const std::int64_t k = t.joint_coordinate ? t.joint_coordinate[i] : -1;
+            if (k < 0)
+                fixed_point(c[p], s[p], omega[p], alpha[p], t.joint + 2 * i, o + 2 * p, v + 2 * p,
+                            a + 2 * p, o + 2 * i, v + 2 * i, a + 2 * i);
+            else
+                moving_point(c[p], s[p], omega[p], alpha[p], paths.path + (f * ns + i) * 6, qdf[k],
+                             qddf[k], o + 2 * p, v + 2 * p, a + 2 * p, o + 2 * i, v + 2 * i,
+                             a + 2 * i);
         }
         // Centres of mass: points fixed in their own segments.
         for (int i = 0; i < ns; ++i)
@@ -91,7 +116,8 @@ void PlanarForwardPass::run(std::int64_t m, const double* q, const double* qd,
 }
 
 void planar_kinematics(const PlanarTree& tree, std::int64_t n_frames, const double* q,
-                       const double* qd, const double* qdd, const SegmentKinematics& out) {
+                       const double* qd, const double* qdd, const JointPaths& paths,
+                       const SegmentKinematics& out) {
     const PlanarForwardPass pass(tree);
     const int ns = tree.n_segments, nq = tree.n_coordinates;
     constexpr std::int64_t block = PlanarForwardPass::block;
@@ -105,7 +131,8 @@ void planar_kinematics(const PlanarTree& tree, std::int64_t n_frames, const doub
                                     out.omega + one,      out.alpha + one,      out.origin + two,
                                     out.origin_vel + two, out.origin_acc + two, out.com + two,
                                     out.com_vel + two,    out.com_acc + two};
-        pass.run(m, q + n0 * nq, qd + n0 * nq, qdd + n0 * nq, view);
+        const JointPaths block_paths{paths.path ? paths.path + n0 * ns * 6 : nullptr};
+        pass.run(m, q + n0 * nq, qd + n0 * nq, qdd + n0 * nq, block_paths, view);
         double* rot = out.rotation + 4 * one;
         for (std::int64_t k = 0; k < m * ns; ++k) {
             rot[4 * k] = cos_block[k];

@@ -1,9 +1,11 @@
 """Scalar functions of one generalised coordinate, as OpenSim's model files use them.
 
 They drive a joint's transform axes (the knee's translations that follow the knee angle) and the
-locations of moving path points. Each is an immutable description with two vectorised methods:
-``value(x)`` and ``derivative(x)`` (d value / dx), for ``x`` of any shape, returning arrays of that
-shape. Units are those of the quantity driven (rad or m) per unit of the coordinate (rad or m).
+locations of moving path points. Each is an immutable description with three vectorised methods:
+``value(x)``, ``derivative(x)`` (d value / dx) and ``second_derivative(x)`` (d² value / dx²), for
+``x`` of any shape, returning arrays of that shape, and ``value_and_derivative(x)`` /
+``value_and_derivatives(x)`` for the first two / all three at once. Units are those of the quantity
+driven (rad or m) per unit (per unit squared) of the coordinate (rad or m).
 
 - :class:`Constant`: f(x) = c.
 - :class:`LinearFunction`: f(x) = slope·x + intercept (OpenSim's ``coefficients`` = slope, intercept).
@@ -13,7 +15,8 @@ shape. Units are those of the quantity driven (rad or m) per unit of the coordin
   Moler (1977, *Computer Methods for Mathematical Computations*, routine SPLINE). It is **not** the
   natural spline: its end conditions match the third derivative at each end to that of the cubic
   through the first (last) four points (for three points: zero third-derivative jump, for two: a
-  line). Outside [x₀, xₙ₋₁] it extrapolates linearly with the end slope, as OpenSim does.
+  line). Outside [x₀, xₙ₋₁] it extrapolates linearly with the end slope, as OpenSim does (so its
+  second derivative is zero there; inside it is continuous, the spline being C²).
 - :class:`MultiplierFunction`: f(x) = scale · g(x) (OpenSim writes these when it scales a model).
 """
 
@@ -37,19 +40,27 @@ __all__ = [
 
 
 class CoordinateFunction(Protocol):
-    """A scalar function of one coordinate: ``value(x)``, ``derivative(x)`` and both at once,
-    ``value_and_derivative(x)``, shape-preserving."""
+    """A scalar function of one coordinate: ``value(x)``, ``derivative(x)``,
+    ``second_derivative(x)``, the first two at once, ``value_and_derivative(x)``, and all three,
+    ``value_and_derivatives(x)``; shape-preserving."""
 
     def value(self, x: np.ndarray) -> np.ndarray: ...
 
     def derivative(self, x: np.ndarray) -> np.ndarray: ...
 
+    def second_derivative(self, x: np.ndarray) -> np.ndarray: ...
+
     def value_and_derivative(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]: ...
+
+    def value_and_derivatives(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]: ...
 
 
 class _Both:
     def value_and_derivative(self, x):
         return self.value(x), self.derivative(x)
+
+    def value_and_derivatives(self, x):
+        return self.value(x), self.derivative(x), self.second_derivative(x)
 
 
 def _readonly(a) -> np.ndarray:
@@ -70,6 +81,9 @@ class Constant(_Both):
     def derivative(self, x):
         return np.zeros(np.shape(x))
 
+    def second_derivative(self, x):
+        return np.zeros(np.shape(x))
+
 
 @dataclass(frozen=True)
 class LinearFunction(_Both):
@@ -83,6 +97,9 @@ class LinearFunction(_Both):
 
     def derivative(self, x):
         return np.full(np.shape(x), float(self.slope))
+
+    def second_derivative(self, x):
+        return np.zeros(np.shape(x))
 
 
 @dataclass(frozen=True, eq=False)
@@ -105,6 +122,12 @@ class PolynomialFunction(_Both):
         if self.coefficients.size == 1:
             return np.zeros(x.shape)
         return np.polyval(np.polyder(self.coefficients), x)
+
+    def second_derivative(self, x):
+        x = np.asarray(x, dtype=np.float64)
+        if self.coefficients.size <= 2:
+            return np.zeros(x.shape)
+        return np.polyval(np.polyder(self.coefficients, 2), x)
 
 
 @dataclass(frozen=True, eq=False)
@@ -151,11 +174,29 @@ class SimmSpline:
         ck, dk = c[k], d[k]
         return y[k] + dx * (b[k] + dx * (ck + dx * dk)), b[k] + dx * (2.0 * ck + 3.0 * dx * dk)
 
+    def value_and_derivatives(self, x):
+        """(f(x), f'(x), f''(x)), one interval search for all three; f'' = 2cₖ + 6dₖ·dx.
+
+        f'' jumps to 0 where the linear extrapolation starts; at x = xₙ₋₁ itself it is the last
+        interval's (f and f' are continuous there, either side gives them).
+        """
+        x = np.asarray(x, dtype=np.float64)
+        base, y, b, c, d = self._pieces
+        k = np.searchsorted(self.x, x, side="right")
+        dx = x - base[k]
+        ck, dk = c[k], d[k]
+        inner = k - (x == self.x[-1])
+        return (y[k] + dx * (b[k] + dx * (ck + dx * dk)), b[k] + dx * (2.0 * ck + 3.0 * dx * dk),
+                2.0 * c[inner] + 6.0 * d[inner] * (x - base[inner]))
+
     def value(self, x):
         return self.value_and_derivative(x)[0]
 
     def derivative(self, x):
         return self.value_and_derivative(x)[1]
+
+    def second_derivative(self, x):
+        return self.value_and_derivatives(x)[2]
 
 
 def _fmm_coefficients(x: np.ndarray, y: np.ndarray):
@@ -208,3 +249,9 @@ class MultiplierFunction(_Both):
 
     def derivative(self, x):
         return self.scale * self.function.derivative(x)
+
+    def second_derivative(self, x):
+        return self.scale * self.function.second_derivative(x)
+
+    def value_and_derivatives(self, x):
+        return tuple(self.scale * f for f in self.function.value_and_derivatives(x))

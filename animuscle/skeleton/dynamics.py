@@ -13,6 +13,16 @@ its joint point p_k by d phi_i / d q_k = s_ik (±1 or 0),
 
     tau_k = sum_i s_ik [ (c_i - p_k) × f_i + n_i ] - sum_e s_ek [ (r_e - p_k) × F_e + M_e ].
 
+A moving joint (:class:`animuscle.skeleton.model.MovingJoint`) of segment j at p_j(q_l) in
+its parent's frame R moves every point of j's subtree by R p_j' per unit of q_l, so q_l also
+receives the work of the joint force along that path:
+
+    tau_l += (R p_j') · F_j,   F_j = sum_{i in subtree(j)} f_i - sum_{e on subtree(j)} F_e,
+
+F_j (N) being the force the parent exerts on segment j (p_j' in m per unit of q_l: tau_l
+stays N·m for an angle). The kinematics carry the path's velocity and acceleration (see
+:mod:`animuscle.skeleton.model`).
+
 Meaning and signs of tau (n, 9):
 - tau[:, 0:2] (N) and tau[:, 2] (N·m, about the mid-hip point): the force and moment
   that an actuator on the pelvis would have to supply. With the measured ground
@@ -32,7 +42,16 @@ import numpy as np
 
 from .. import _native
 from ..errors import ModelError
-from .model import ANGLE_MAP, JOINT_SEGMENT, PARENT, SEGMENTS, SagittalModel, _check_state, segment_kinematics
+from .model import (
+    ANGLE_MAP,
+    JOINT_SEGMENT,
+    PARENT,
+    SEGMENTS,
+    SagittalModel,
+    _check_state,
+    _joint_paths,
+    segment_kinematics,
+)
 
 __all__ = ["Wrench", "centre_of_mass", "inverse_dynamics"]
 
@@ -99,7 +118,7 @@ def inverse_dynamics(model: SagittalModel, q, qd, qdd,
     segment, force, point, moment = _external_loads(external, n)
     return _native.planar_inverse_dynamics(
         PARENT, JOINT_SEGMENT, ANGLE_MAP, model.mass, model.inertia, model.com, model.joint,
-        model.gravity, q, qd, qdd, segment, force, point, moment)
+        model.gravity, q, qd, qdd, segment, force, point, moment, **_joint_paths(model, q))
 
 
 def centre_of_mass(model: SagittalModel, q, qd=None, qdd=None):

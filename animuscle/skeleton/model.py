@@ -21,10 +21,22 @@ the segment's proximal joint (the HAT's at the mid-hip point) and is rotated by 
 segment's absolute angle phi; at phi = 0 the HAT points up (+y), thigh and shank point
 down (-y) and the foot's heel-toe line points forward (+x). Absolute angles are
 linear in q: phi = ANGLE_MAP @ q.
+
+Joints are fixed points of their parents (``SagittalModel.joint``) unless the model lists
+them as :class:`MovingJoint`: a joint point p(q_k) in the parent's frame that moves with a
+coordinate q_k (OpenSim's knee, whose translation follows the knee angle). With R the
+parent's rotation, ω and α its angular velocity and acceleration, and p' = dp/dq_k,
+p'' = d²p/dq_k², the segment's origin is o = o_parent + R p with
+
+    v = v_parent + ω z × R p + R p' q̇_k,
+    a = a_parent + α z × R p − ω² R p + 2 ω z × (R p' q̇_k) + R (p'' q̇_k² + p' q̈_k),
+
+and :func:`animuscle.skeleton.inverse_dynamics` adds the joint force's work along the path.
 """
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -38,6 +50,7 @@ __all__ = [
     "GRAVITY",
     "PARENT",
     "SEGMENTS",
+    "MovingJoint",
     "SagittalModel",
     "SegmentKinematics",
     "points_on_segment",
@@ -84,6 +97,62 @@ def frozen_array(a, shape: tuple[int, ...], where: str) -> np.ndarray:
 
 
 @dataclass(frozen=True, eq=False)
+class MovingJoint:
+    """A segment's proximal joint that translates in its parent's frame with one coordinate:
+
+        p(q) = offset + Σ_a axes[a] · f_a(θ),   θ = scale · q[coordinate],
+
+    so p' = dp/dq = scale · Σ_a axes[a] f_a'(θ) and p'' = d²p/dq² = scale² · Σ_a axes[a] f_a''(θ)
+    (see the module docstring for how they enter the kinematics).
+
+    segment : name in :data:`SEGMENTS` (not ``"hat"``), the segment whose frame origin moves.
+    coordinate : name in :data:`COORDINATES`, the coordinate q_k that moves it.
+    offset : (2,) m, the constant part of p, in the parent segment's frame.
+    axes : (m, 2), unit-free directions in the parent segment's frame, one per function.
+    functions : (m,) scalar functions of θ in m, each with ``value_and_derivatives(θ)``
+        returning (f, f', f''), e.g. those of :mod:`animuscle.muscles.functions`.
+    scale : θ per unit of q_k (e.g. −1 where the functions take OpenSim's knee angle, which is
+        minus the knee flexion).
+    """
+
+    segment: str
+    coordinate: str
+    offset: np.ndarray
+    axes: np.ndarray
+    functions: tuple
+    scale: float = 1.0
+
+    def __post_init__(self):
+        where = f"MovingJoint of {self.segment!r}"
+        if self.segment not in SEGMENTS[1:]:
+            raise ModelError(f"{where}: segment must be one of {SEGMENTS[1:]}")
+        if self.coordinate not in COORDINATES:
+            raise ModelError(f"{where}: coordinate {self.coordinate!r} is not one of {COORDINATES}")
+        functions = tuple(self.functions)
+        object.__setattr__(self, "functions", functions)
+        object.__setattr__(self, "offset", frozen_array(self.offset, (2,), f"{where}.offset"))
+        object.__setattr__(self, "axes", frozen_array(self.axes, (len(functions), 2), f"{where}.axes"))
+        for f in functions:
+            if not callable(getattr(f, "value_and_derivatives", None)):
+                raise ModelError(f"{where}: {type(f).__name__} has no value_and_derivatives(x) "
+                                 "(value, first and second derivative)")
+        if not (np.isfinite(self.scale) and self.scale != 0):
+            raise ModelError(f"{where}: scale must be finite and non-zero, got {self.scale}")
+        object.__setattr__(self, "scale", float(self.scale))
+
+    def path(self, q) -> np.ndarray:
+        """p, p', p'' at coordinate values ``q`` (n,): (n, 3, 2), m, m per unit of q, m per
+        unit of q squared, in the parent's frame."""
+        theta = self.scale * np.asarray(q, dtype=np.float64)
+        out = np.zeros((theta.size, 3, 2))
+        out[:, 0] = self.offset
+        for f, axis in zip(self.functions, self.axes, strict=True):
+            value, slope, curvature = f.value_and_derivatives(theta)
+            out += np.stack([value, self.scale * slope, self.scale**2 * curvature], 1)[..., None] * axis
+        return out
+
+
+@dataclass(frozen=True, eq=False)
 class SagittalModel:
     """What the body is: segment inertial parameters and geometry (no state).
 
@@ -93,11 +162,16 @@ class SagittalModel:
     inertia : (7,) kg·m², moment of inertia about each centre of mass (about z).
     com : (7, 2) m, centre of mass in the segment frame.
     joint : (7, 2) m, each segment's proximal joint (its frame origin) in the parent's
-        frame; the HAT's entry is unused (its origin is (pelvis_x, pelvis_y)).
+        frame; the HAT's entry is unused (its origin is (pelvis_x, pelvis_y)). For a segment
+        in ``moving_joints`` it is the joint at a reference pose, which what needs one fixed
+        geometry reads (segment lengths, drawing); the kinematics and dynamics use p(q).
     length : (7,) m, segment lengths (HAT: hip to shoulder; foot: heel to toe).
     heel, toe : (2, 2) m, heel and toe (metatarsal head) contact points in the foot
         frame, rows right and left.
     table : name of the anthropometric table the parameters come from.
+    gravity : m/s², along -y.
+    moving_joints : :class:`MovingJoint` descriptions, at most one per segment; empty (the
+        default, and every model built from markers): every joint fixed at ``joint``.
     """
 
     mass: np.ndarray
@@ -109,6 +183,7 @@ class SagittalModel:
     toe: np.ndarray
     table: str = "custom"
     gravity: float = GRAVITY
+    moving_joints: Sequence[MovingJoint] = ()
 
     def __post_init__(self):
         for name, shape in (("mass", (7,)), ("inertia", (7,)), ("com", (7, 2)),
@@ -117,6 +192,13 @@ class SagittalModel:
             object.__setattr__(self, name, frozen_array(getattr(self, name), shape, f"SagittalModel.{name}"))
         if np.any(self.mass <= 0) or np.any(self.inertia <= 0):
             raise ModelError("segment masses and inertias must be positive")
+        moving = tuple(self.moving_joints)
+        if not all(isinstance(m, MovingJoint) for m in moving):
+            raise ModelError("SagittalModel.moving_joints must hold MovingJoint descriptions")
+        segments = [m.segment for m in moving]
+        if len(set(segments)) != len(segments):
+            raise ModelError(f"SagittalModel.moving_joints: more than one for a segment in {segments}")
+        object.__setattr__(self, "moving_joints", moving)
 
     @property
     def body_mass(self) -> float:
@@ -182,6 +264,24 @@ def _moving_points(rot, omega, alpha, local):
     return r, v, a
 
 
+def _joint_paths(model: SagittalModel, q) -> dict:
+    """The native kernels' moving-joint arguments for q (n, 9): ``{}`` for a model without
+    moving joints, else ``joint_coordinate`` (7,) int64 (-1 for a fixed joint) and
+    ``joint_path`` (n, 7, 3, 2), each moving joint's :meth:`MovingJoint.path` at its
+    coordinate's values."""
+    if not model.moving_joints:
+        return {}
+    coordinate = np.full(len(SEGMENTS), -1, dtype=np.int64)
+    path = np.zeros((q.shape[0], len(SEGMENTS), 3, 2))
+    for m in model.moving_joints:  # a loop over joints; each evaluates all frames at once
+        i, k = SEGMENTS.index(m.segment), COORDINATES.index(m.coordinate)
+        coordinate[i] = k
+        path[:, i] = m.path(q[:, k])
+    if not np.all(np.isfinite(path)):
+        raise ModelError("SagittalModel.moving_joints: a joint path is not finite at these q")
+    return {"joint_coordinate": coordinate, "joint_path": path}
+
+
 def segment_kinematics(model: SagittalModel, q, qd=None, qdd=None) -> SegmentKinematics:
     """Forward kinematics of all segments for all frames.
 
@@ -199,7 +299,8 @@ def segment_kinematics(model: SagittalModel, q, qd=None, qdd=None) -> SegmentKin
         if not np.all(np.isfinite(a)):  # the kernel's vectorised sin/cos assume finite angles
             raise ModelError(f"{name} has non-finite values")
     return SegmentKinematics(*_native.planar_kinematics(
-        PARENT, JOINT_SEGMENT, ANGLE_MAP, model.com, model.joint, q, qd, qdd))
+        PARENT, JOINT_SEGMENT, ANGLE_MAP, model.com, model.joint, q, qd, qdd,
+        **_joint_paths(model, q)))
 
 
 def points_on_segment(kin: SegmentKinematics, segment: int, local) -> tuple[np.ndarray, ...]:
