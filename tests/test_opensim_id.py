@@ -18,25 +18,26 @@ Setup (gait10dof18musc, OpenSim's ``Pipelines/Gait10dof18musc``):
   to -70°); animuscle's knee flexion is its negative, and the generalised forces map with the same
   sign (tau_osim = sign·tau), which :func:`opensim_generalized_forces` applies.
 
-What the SagittalModel cannot carry (see :mod:`animuscle.io.osim_skeleton`): the knee's
-translation as a function of the knee angle (frozen at the knee angle 0) and the lumbar joint
-(torso held at lumbar extension 0 in the HAT). Hence two tests:
+What the SagittalModel carries and what it cannot (see :mod:`animuscle.io.osim_skeleton`): the
+knee's translation as a function of the knee angle is carried (a moving joint); the lumbar joint
+is not (torso held at lumbar extension 0 in the HAT). Two tests:
 
 1. exactness: on a copy of the model whose knee translations are constants (the same values at
    knee angle 0), every hip, knee and ankle moment agrees with OpenSim to 1e-6 of its peak with
    the motion's moving lumbar joint (a tree: the torso does not enter the leg moments), and, with
    the lumbar column of the motion held at 0 (a rigid HAT on both sides), so do the pelvis
    residuals;
-2. the issue's goal on the original model (knee translation following the knee angle): each hip,
-   knee and ankle moment within 1 % of its peak. The SagittalModel holds the knee at a fixed point
-   of the thigh, and this misses the goal (measured: hip 14.8 % / 16.2 %, knee 6.4 % / 6.8 %,
-   ankle 3.5 % / 2.7 % of the peak, right / left; the assertion message prints them); it is marked
-   as an expected failure until the skeleton can move a joint with its coordinate.
+2. the issue's goal on the original model (knee translation following the knee angle), on the
+   motion filtered as the setup file does: each hip, knee and ankle moment within 1 % of its peak
+   (the assertion is 1e-6 of the peak, what the moving knee reaches; the test prints the
+   errors). Freezing the knee at knee angle 0 instead missed the goal: hip 14.8 % / 16.2 %,
+   knee 6.4 % / 6.8 %, ankle 3.5 % / 2.7 % of the peak, right / left.
 """
 
 from __future__ import annotations
 
 import xml.etree.ElementTree as ET
+from dataclasses import replace
 
 import numpy as np
 import opensim
@@ -121,7 +122,7 @@ def _errors(ours: Storage, theirs: Storage, coordinates):
 
 
 def _table(errors):
-    return ", ".join(f"{k} {100 * v:.2f} %" for k, v in errors.items())
+    return ", ".join(f"{k} {100 * v:.2g} %" for k, v in errors.items())
 
 
 def _animuscle(model_file, motion_file, walk):
@@ -134,7 +135,7 @@ def test_exact_on_a_model_the_skeleton_can_carry(walk, tmp_path):
     model = _knee_translations_constant(walk, tmp_path / "subject01_fixed_knee.osim")
     motion = walk / "IK" / "subject01_walk_IK.mot"
     imp, ours = _animuscle(model, motion, walk)
-    assert imp.held == ("lumbar_extension",) and imp.frozen_translations == ()
+    assert imp.held == ("lumbar_extension",) and imp.moving_joints == ()
     theirs = _run_id_tool(model, motion, walk, tmp_path, "id_moving_lumbar.sto")
     errors = _errors(ours, theirs, LEG)
     assert max(errors.values()) < 1e-6, _table(errors)
@@ -160,12 +161,18 @@ def _filtered_as_the_setup_file(walk, tmp_path):
     return tmp_path / "walk_ik_6hz.mot"
 
 
-@pytest.mark.xfail(strict=True, reason="SagittalModel holds the knee at a fixed point of the thigh; "
-                   "gait10dof18musc's knee translates with the knee angle (see osim_skeleton)")
 def test_within_one_percent_of_peak_on_the_original_model(walk, tmp_path):
     motion = _filtered_as_the_setup_file(walk, tmp_path)
     imp, ours = _animuscle(walk / "subject01.osim", motion, walk)
-    assert imp.frozen_translations == ("knee_r", "knee_l")
+    assert imp.moving_joints == ("knee_r", "knee_l")
     theirs = _run_id_tool(walk / "subject01.osim", motion, walk, tmp_path, "id.sto")
     errors = _errors(ours, theirs, LEG)
+    print("animuscle against OpenSim's ID tool, max |error| / peak:", _table(errors))
     assert max(errors.values()) <= 0.01, _table(errors)
+    assert max(errors.values()) < 1e-6, _table(errors)
+    # negative control: the same model with its knees held at knee angle 0 misses the goal
+    frozen = replace(imp, model=replace(imp.model, moving_joints=()), moving_joints=())
+    loads = read_external_loads(walk / "ExperimentalData" / "subject01_walk_grf.xml")
+    errors = _errors(inverse_dynamics_of_motion(frozen, read_storage(motion), loads), theirs, LEG)
+    print("knees frozen at knee angle 0:", _table(errors))
+    assert errors["hip_flexion_r"] > 0.1 and errors["knee_angle_r"] > 0.05, _table(errors)

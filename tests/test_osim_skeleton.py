@@ -2,13 +2,15 @@
 in tests/test_opensim_id.py).
 
 Oracles: the .osim file's own numbers (total mass, joint offsets), and OpenSim 4.6's joint
-positions of the default pose (``Frame.getPositionInGround``), for the joint points the
-SagittalModel places.
+positions and velocities at a pose with every angle non-zero (``Frame.getPositionInGround``,
+``getVelocityInGround``), for the joint points the SagittalModel places, the knees moving with
+their angles.
 """
 
 from __future__ import annotations
 
 import xml.etree.ElementTree as ET
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -48,7 +50,9 @@ def test_mapping_and_mass(imported, walk):
     np.testing.assert_array_equal(imp.sign, [1, 1, 1, 1, -1, 1, 1, -1, 1])
     assert imp.segment_bodies[0] == ("pelvis", "torso")
     assert imp.segment_bodies[3] == ("talus_r", "calcn_r", "toes_r")
-    assert imp.held == ("lumbar_extension",) and imp.frozen_translations == ("knee_r", "knee_l")
+    assert imp.held == ("lumbar_extension",) and imp.moving_joints == ("knee_r", "knee_l")
+    assert [(m.segment, m.coordinate, m.scale) for m in imp.model.moving_joints] == [
+        ("shank_r", "knee_flexion_r", -1.0), ("shank_l", "knee_flexion_l", -1.0)]
     root = ET.parse(walk / "subject01.osim").getroot()
     total = sum(float(b.find("mass").text) for b in root.iter("Body"))
     assert imp.model.body_mass == pytest.approx(total, rel=1e-14)
@@ -56,26 +60,33 @@ def test_mapping_and_mass(imported, walk):
 
 
 def test_joint_points_where_opensim_puts_them(imported, walk):
-    """At a pose with every angle non-zero, the hip, knee and ankle centres in ground agree with
-    OpenSim's (the knee with its translation at knee angle 0, the pose the import froze it at)."""
+    """At a pose with every angle non-zero, the hip, knee and ankle centres in ground and their
+    velocities agree with OpenSim's, the knees translating with their angles (moving joints)."""
     import opensim
     opensim.Logger.removeFileSink()
     opensim.Logger.setLevelString("warn")
     model = opensim.Model(str(walk / "subject01.osim"))
     state = model.initSystem()
     pose = {"pelvis_tx": 0.3, "pelvis_ty": 0.9, "pelvis_tilt": 0.2, "hip_flexion_r": 0.5,
-            "knee_angle_r": 0.0, "ankle_angle_r": 0.25, "hip_flexion_l": -0.3, "knee_angle_l": 0.0,
+            "knee_angle_r": -1.1, "ankle_angle_r": 0.25, "hip_flexion_l": -0.3, "knee_angle_l": -0.4,
             "ankle_angle_l": -0.2}
+    speed = {"pelvis_tx": 1.2, "pelvis_ty": -0.1, "pelvis_tilt": 0.4, "hip_flexion_r": -2.0,
+             "knee_angle_r": 5.0, "ankle_angle_r": 1.5, "hip_flexion_l": 1.0, "knee_angle_l": -4.0,
+             "ankle_angle_l": 0.7}
     for name, value in pose.items():
         model.getCoordinateSet().get(name).setValue(state, value)
-    model.realizePosition(state)
+        model.getCoordinateSet().get(name).setSpeedValue(state, speed[name])
+    model.realizeVelocity(state)
     q = np.array([pose[n] for n in imported.osim_coordinates]) * imported.sign
-    kin = segment_kinematics(imported.model, q)
+    qd = np.array([speed[n] for n in imported.osim_coordinates]) * imported.sign
+    kin = segment_kinematics(imported.model, q, qd)
     joints = ("hip_r", "knee_r", "ankle_r", "hip_l", "knee_l", "ankle_l")
     for seg, joint in enumerate(joints, start=1):
         frame = model.getJointSet().get(joint).getChildFrame()
         where = frame.getPositionInGround(state).to_numpy()
         np.testing.assert_allclose(kin.origin[0, seg], where[:2], atol=1e-12, err_msg=joint)
+        velocity = frame.getVelocityInGround(state).get(1).to_numpy()
+        np.testing.assert_allclose(kin.origin_vel[0, seg], velocity[:2], atol=1e-12, err_msg=joint)
 
 
 def _edited(walk, tmp_path, edit):
@@ -111,6 +122,23 @@ def test_rotated_leg_joint_frames_are_refused(walk, tmp_path):
 
     with pytest.raises(OsimError, match=r"joint 'knee_l': its frames are rotated about z"):
         sagittal_model_from_osim(read_osim(_edited(walk, tmp_path, turn_knee)))
+
+
+def test_leg_translation_driven_by_another_coordinate_is_refused(walk):
+    """The reader refuses an axis driven by a coordinate its joint does not own; a model built in
+    code may still couple the knee's translation to the hip, which the importer refuses."""
+    osim = read_osim(walk / "subject01.osim")
+    joints = []
+    for joint in osim.joints:
+        if joint.name == "knee_r":
+            joint = replace(joint, transform=tuple(
+                replace(a, coordinate="hip_flexion_r") if a.name == "translation1" else a
+                for a in joint.transform))
+        joints.append(joint)
+    with pytest.raises(OsimError, match=r"subject01\.osim: joint 'knee_r': a translation driven by "
+                                        r"hip_flexion_r; a leg joint's translations may follow its "
+                                        r"own coordinate 'knee_angle_r' only"):
+        sagittal_model_from_osim(replace(osim, joints=tuple(joints)))
 
 
 def test_pose_names_checked(walk):

@@ -32,18 +32,19 @@ What the SagittalModel cannot carry, and how it is treated:
   and ankle moments depend only on the segments distal to each joint and are exact regardless;
   the pelvis residuals (``pelvis_*``) are those of a rigid HAT and differ from OpenSim's, whose
   torso moves with the motion's lumbar angle, and no lumbar moment is computed.
-- **Coordinate-driven joint translations** (the knee's translation as a function of the knee
-  angle in the Delp/gait models, about 1 cm over the walk's knee range) are frozen at the value
-  the function takes at ``pose``: the SagittalModel holds each joint at a fixed point p of its
-  parent segment. On OpenSim's example walk (6 Hz motion, knee frozen at knee angle 0) this
-  leaves the moments off OpenSim's by up to 15-16 % of the peak at the hip (in terminal swing),
-  6-7 % at the knee and 3-3.5 % at the ankle (``tests/test_opensim_id.py``). Carrying it needs
-  three terms the skeleton lacks, with p = p(θ) the joint point in the parent's frame R and θ the
-  coordinate: the joint point moving with θ; its relative velocity and acceleration in the
-  distal segments' kinematics (R p' θ̇; 2 ω × R p' θ̇ + R (p'' θ̇² + p' θ̈)); and the joint force's
-  work along the translation, F_joint · R p', added to θ's generalised force. (A check outside
-  the repository with these three terms reproduced OpenSim's hip, knee and ankle moments to
-  1e-6 of the peak; the position alone leaves the hip at 14-16 % and the knee at 7 %.)
+- **Coordinate-driven joint translations** of a leg joint (the knee's translation as a function
+  of the knee angle in the Delp/gait models, about 1 cm over the walk's knee range) are carried:
+  each becomes a :class:`animuscle.skeleton.model.MovingJoint` whose path p(q) in the parent
+  segment's frame is the joint's parent-frame offset plus its translation axes (turned into the
+  parent body's frame) times their functions of the OpenSim coordinate, θ = sign·q. The
+  skeleton then moves the joint point with θ, carries its relative velocity and acceleration
+  into the distal segments (R p' θ̇; 2 ω × R p' θ̇ + R (p'' θ̇² + p' θ̈)) and adds the joint
+  force's work along the translation, F_joint · R p', to θ's generalised force. On OpenSim's
+  example walk this agrees with OpenSim's ID tool to 1e-6 of each hip, knee and ankle moment's
+  peak (``tests/test_opensim_id.py``); freezing the translation at knee angle 0 instead left
+  the hip off by 15-16 % of its peak, the knee by 6-7 % and the ankle by 3-3.5 %. A leg joint's
+  translation driven by a coordinate other than its own is refused. The model's ``joint`` row of
+  a moving joint holds its point at ``pose`` (for segment lengths and drawing).
 
 Generalised forces keep :mod:`animuscle.skeleton.dynamics`' meaning (the force or moment an
 actuator on the coordinate must supply); in OpenSim's coordinates they are tau_osim = sign·tau,
@@ -61,7 +62,7 @@ import numpy as np
 from ..errors import OsimError, StorageError
 from ..muscles.functions import LinearFunction
 from ..skeleton.dynamics import Wrench, inverse_dynamics
-from ..skeleton.model import COORDINATES, SEGMENTS, SagittalModel
+from ..skeleton.model import COORDINATES, SEGMENTS, MovingJoint, SagittalModel
 from .opensim_storage import ExternalLoad, Storage, coordinate_values
 from .osim import GROUND, OsimJoint, OsimModel
 
@@ -92,9 +93,11 @@ class SagittalImport:
     segment_bodies : (7,) the OpenSim bodies lumped into each segment of
         :data:`animuscle.skeleton.model.SEGMENTS`.
     pose : the OpenSim coordinate values (rad, m) at which what the model cannot vary was
-        evaluated: held coordinates and frozen translations.
+        evaluated: the held coordinates (and the moving joints' reference points,
+        ``model.joint``).
     held : OpenSim coordinates the model holds fixed (e.g. ``lumbar_extension``).
-    frozen_translations : joints whose coordinate-driven translations were frozen at ``pose``.
+    moving_joints : the OpenSim joints whose coordinate-driven translations the model carries
+        as :class:`animuscle.skeleton.model.MovingJoint` (e.g. ``("knee_r", "knee_l")``).
     rotational : the model's rotational coordinates (rad; converted from degrees on reading).
     file : the .osim file.
     """
@@ -105,7 +108,7 @@ class SagittalImport:
     segment_bodies: tuple[tuple[str, ...], ...]
     pose: Mapping[str, float]
     held: tuple[str, ...]
-    frozen_translations: tuple[str, ...]
+    moving_joints: tuple[str, ...]
     rotational: frozenset[str]
     file: str = ""
 
@@ -145,19 +148,23 @@ class _Converter:
         relative to the parent's; ``joint`` (2,) m, the child frame M's origin (the joint centre)
         in the parent body's frame; ``m_origin`` (2,) m, M's origin in the child body's frame;
         ``rate`` = d(angle)/d(free) (each rotation about ±z driven by ``free`` must be a
-        LinearFunction of slope ±1, so rate is ±1; 0 without ``free``); ``driven``: whether a
-        coordinate drives a translation (then frozen at ``pose``).
+        LinearFunction of slope ±1, so rate is ±1; 0 without ``free``); ``driven``: the
+        coordinate-driven translations [(coordinate, direction (2,) in the parent body's frame,
+        function)], whose values at ``pose`` are in ``joint``: the joint point is
+        ``joint`` + Σ direction · (function(θ) − function(θ_pose)).
         """
         where = f"joint {joint.name!r}"
         f_angle = _rotation_z(joint.parent_frame.rotation, f"{where} parent frame", self.file)
         m_angle = _rotation_z(joint.child_frame.rotation, f"{where} child frame", self.file)
-        angle, rate, p, driven = 0.0, 0.0, np.zeros(2), False
+        angle, rate, p, driven = 0.0, 0.0, np.zeros(2), []
         rotation = np.eye(3)
         for axis in joint.transform:
             value = float(axis.function.value(self.pose.get(axis.coordinate, 0.0)))
             if axis.kind == "translation":
-                driven |= axis.coordinate is not None
-                p = p + value * axis.axis[:2]  # along z: lateral, no sagittal effect
+                # OpenSim's translations are along axes of the parent frame F; along z: lateral
+                if axis.coordinate is not None:
+                    driven.append((axis.coordinate, _rot2(f_angle) @ axis.axis[:2], axis.function))
+                p = p + value * axis.axis[:2]
                 continue
             if axis.coordinate is None and value == 0.0:
                 continue
@@ -192,9 +199,10 @@ def sagittal_model_from_osim(osim: OsimModel, *, pose: Mapping[str, float] | Non
     """Convert an OpenSim model with sagittal coordinates into a :class:`SagittalImport`.
 
     pose : OpenSim coordinate values (rad, m) for what the SagittalModel holds fixed: the
-        coordinates of bodies lumped into the HAT (``lumbar_extension``) and coordinates that
-        drive joint translations (the knee's, evaluated at ``knee_angle_*``). Missing names take
-        the coordinate's ``default_value``.
+        coordinates of bodies lumped into the HAT (``lumbar_extension``) or the foot. Missing
+        names take the coordinate's ``default_value``. Leg joints whose translations follow
+        their own coordinate (the knee) become moving joints (see the module docstring); their
+        ``model.joint`` rows are their points at ``pose``.
 
     Segment parameters: mass is the sum over lumped bodies; the centre of mass their
     mass-weighted mean (x, y in the segment frame); the inertia about z about that centre by the
@@ -244,7 +252,7 @@ def sagittal_model_from_osim(osim: OsimModel, *, pose: Mapping[str, float] | Non
 
     # legs: chains of three coordinate joints from the pelvis; everything else joins the HAT
     legs, hat_parts = {}, [(pelvis, 0.0, np.zeros(2))]
-    held, frozen = [], []
+    held, moving, moving_names = [], [], []
     for joint in conv.children.get(pelvis, []):
         chain = _chain(conv, joint)
         if chain is not None:
@@ -277,11 +285,18 @@ def sagittal_model_from_osim(osim: OsimModel, *, pose: Mapping[str, float] | Non
             # segment frame: the child body's axes, origin at the joint centre (M's origin);
             # the parent's points are shifted by the parent's own joint centre
             joint_pos[seg] = centre - parent_shift
-            if driven:
-                frozen.append(joint.name)
             q_names[col] = name
             # thigh and foot turn with +q, the shank with -knee flexion (ANGLE_MAP)
             sign[col] = rate * (-1.0 if i == 1 else 1.0)
+            if driven:
+                others = sorted({c for c, _, _ in driven} - {name})
+                if others:
+                    conv.fail(f"joint {joint.name!r}: a translation driven by {', '.join(others)}; "
+                              f"a leg joint's translations may follow its own coordinate {name!r} only")
+                theta = conv.pose[name]
+                offset = joint_pos[seg] - sum(d * float(f.value(theta)) for _, d, f in driven)
+                moving.append((seg, col, offset, driven))
+                moving_names.append(joint.name)
             parts = [(joint.child_body, 0.0, np.zeros(2))]
             if i == 2:
                 for child in conv.children.get(joint.child_body, []):
@@ -301,17 +316,22 @@ def sagittal_model_from_osim(osim: OsimModel, *, pose: Mapping[str, float] | Non
     length[0] = np.linalg.norm(com[0]) / _HAT_COM_FRACTION
     if np.any(~np.isfinite(sign)) or np.any(np.abs(np.abs(sign) - 1) > 1e-9):
         conv.fail("a leg coordinate does not turn its segment one-to-one")
+    # θ_osim = sign·q: the functions' argument per unit of the model's coordinate is sign
+    moving = [MovingJoint(SEGMENTS[seg], COORDINATES[col], offset, [d for _, d, _ in driven],
+                          tuple(f for _, _, f in driven), scale=sign[col])
+              for seg, col, offset, driven in moving]
     g = np.asarray(osim.gravity, dtype=np.float64)
     if abs(g[0]) > _TOL or abs(g[2]) > _TOL or g[1] >= 0:
         conv.fail(f"gravity {g.tolist()} is not along -y")
     model = SagittalModel(mass=mass, inertia=inertia, com=com, joint=joint_pos, length=length,
-                          heel=heel, toe=toe, table=f"osim:{osim.name}", gravity=-float(g[1]))
+                          heel=heel, toe=toe, table=f"osim:{osim.name}", gravity=-float(g[1]),
+                          moving_joints=tuple(moving))
     held_names = tuple(dict.fromkeys(held))
     rotational = frozenset(c.name for c in osim.coordinates if c.motion_type == "rotational")
     s_ro = np.array(sign)
     s_ro.flags.writeable = False
     return SagittalImport(model, tuple(q_names), s_ro, tuple(bodies), MappingProxyType(dict(conv.pose)),
-                          held_names, tuple(frozen), rotational, file)
+                          held_names, tuple(moving_names), rotational, file)
 
 
 def _chain(conv: _Converter, hip: OsimJoint):
