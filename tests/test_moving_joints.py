@@ -216,6 +216,20 @@ def test_moving_joints_are_checked():
                       length=base.length, heel=base.heel, toe=base.toe, moving_joints=("knee",))
     with pytest.raises(ValueError, match="read-only"):
         m.offset[0] = 1.0
+    class UndefinedAbove5:  # a function of the coordinate defined up to 5 only
+        def value_and_derivatives(self, x):
+            f = np.where(x > 5.0, np.nan, 0.0)
+            return f, f, f
+
+    blows_up = MovingJoint("shank_r", "knee_flexion_r", np.zeros(2), np.eye(2),
+                           (UndefinedAbove5(), Constant(0.0)))
+    model = SagittalModel(mass=base.mass, inertia=base.inertia, com=base.com, joint=base.joint,
+                          length=base.length, heel=base.heel, toe=base.toe, moving_joints=(blows_up,))
+    q = np.zeros((4, 9))
+    q[2, 4] = 10.0
+    with pytest.raises(ModelError, match=r"MovingJoint of 'shank_r': its path is not finite at frame 2 "
+                                         r"\(knee_flexion_r = 10\)"):
+        segment_kinematics(model, q)
 
 
 def test_second_derivatives_closed_form():

@@ -277,8 +277,10 @@ def _joint_paths(model: SagittalModel, q) -> dict:
         i, k = SEGMENTS.index(m.segment), COORDINATES.index(m.coordinate)
         coordinate[i] = k
         path[:, i] = m.path(q[:, k])
-    if not np.all(np.isfinite(path)):
-        raise ModelError("SagittalModel.moving_joints: a joint path is not finite at these q")
+        bad = np.flatnonzero(~np.all(np.isfinite(path[:, i]), axis=(1, 2)))
+        if bad.size:
+            raise ModelError(f"MovingJoint of {m.segment!r}: its path is not finite at frame {bad[0]} "
+                             f"({m.coordinate} = {q[bad[0], k]:g})")
     return {"joint_coordinate": coordinate, "joint_path": path}
 
 
