@@ -43,9 +43,9 @@ What the SagittalModel cannot carry, and how it is treated:
   example walk this agrees with OpenSim's ID tool to about 1e-10 of each hip, knee and ankle
   moment's peak (``tests/test_opensim_id.py`` asserts 1e-6); freezing the translation at knee
   angle 0 instead left the hip off by 15-16 % of its peak, the knee by 6-7 % and the ankle by
-  3-3.5 %. A leg joint's
-  translation driven by a coordinate other than its own is refused. The model's ``joint`` row of
-  a moving joint holds its point at ``pose`` (for segment lengths and drawing).
+  3-3.5 %. A leg joint's translation driven by a coordinate other than its own is refused. The
+  model's ``joint`` row of a moving joint holds its point at ``pose`` (for segment lengths and
+  drawing).
 
 Generalised forces keep :mod:`animuscle.skeleton.dynamics`' meaning (the force or moment an
 actuator on the coordinate must supply); in OpenSim's coordinates they are tau_osim = sign·tau,
