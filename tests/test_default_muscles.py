@@ -35,6 +35,9 @@ LEG = [k for k, c in enumerate(COORDINATES) if not c.startswith("pelvis")]
 def gait10(data_dir):
     path = data_dir / GAIT10
     imp = sagittal_model_from_osim(read_osim(path))
+    # the pin-knee skeleton (the knee at its knee-angle-0 point): the set carries the translation
+    assert imp.pose["knee_angle_r"] == imp.pose["knee_angle_l"] == 0.0
+    imp = replace(imp, model=replace(imp.model, moving_joints=()))
     peer = osim.Model(str(path))
     state = peer.initSystem()
     return imp, peer, state
@@ -187,6 +190,29 @@ def test_on_a_subject_from_markers_each_muscle_acts_as_anatomy_says(data_dir):
                     assert r[(f"{muscle}_{side}", coord)] == 0.0, (muscle, coord)
         assert 0.040 <= -r[(f"soleus_{side}", ankle)] <= 0.065
     assert np.all(g.length > 0)
+
+
+@pytest.mark.realdata
+def test_moving_knee_twists_are_the_pose_derivatives(data_dir):
+    """On gait10dof18musc's skeleton with its translating knees the knee's twist carries the
+    slide: central differences of the posed points equal v_k + ω_k × x."""
+    model = sagittal_model_from_osim(read_osim(data_dir / GAIT10)).model
+    assert model.moving_joints
+    q = np.random.default_rng(8).uniform(-1.0, 1.0, (5, len(COORDINATES)))
+    q[:, [4, 7]] = np.abs(q[:, [4, 7]]) + 0.1                     # flexed knees
+    kin = sagittal_body_kinematics(model, q)
+    local = np.array([0.03, -0.11, 0.02])
+    x = lambda kk: kk.origin + np.einsum("nbij,j->nbi", kk.rotation, local)  # noqa: E731
+    for k in range(len(COORDINATES)):
+        dq = np.zeros_like(q)
+        dq[:, k] = 1e-6
+        plus, minus = sagittal_body_kinematics(model, q + dq), sagittal_body_kinematics(model, q - dq)
+        numeric = (x(plus) - x(minus)) / 2e-6
+        w, v = kin.twist_angular[:, k], kin.twist_linear[:, k]
+        analytic = kin.moves[None, :, k, None] * (v[:, None] + np.cross(w[:, None], x(kin)))
+        np.testing.assert_allclose(numeric, analytic, atol=1e-8)
+    with pytest.raises(ModelError, match="needs pin joints"):
+        default_muscle_set(model)
 
 
 def test_bad_input():
