@@ -11,6 +11,9 @@ Layout of OUT::
     OUT/clips/<clip>/        one folder per clip: the steps' outputs and clip.json, its manifest
     OUT/summary.csv          one row per clip (finished or failed), sorted by clip
     OUT/summary.json         the same rows, strict JSON (undefined numbers are null)
+    OUT/report.html          one self-contained page: the GRF validation table in the seed
+                             paper's layout (its rows beside ours), every clip's figures and
+                             the failures (:func:`write_report`)
 
 Atomicity and resuming: a task writes into a hidden temporary folder beside the clip's and
 renames it into place when every step has finished, manifest included; an interrupted batch
@@ -41,7 +44,8 @@ from pathlib import Path
 
 from .errors import AnimuscleError, OutputError
 
-__all__ = ["STEPS", "ClipRecord", "clip_names", "collect_inputs", "run_batch", "write_summaries"]
+__all__ = ["STEPS", "ClipRecord", "clip_names", "collect_inputs", "run_batch", "write_report",
+           "write_summaries"]
 
 MANIFEST = "clip.json"
 CLIPS = "clips"
@@ -147,7 +151,7 @@ def _validate_step(a, clip_dir: Path, stem: str, options: Mapping) -> dict:
     figures = {}
     for foot, per_axis in report["feet"].items():
         for axis, m in (per_axis or {}).items():
-            for key in ("r", "rrmse_pct", "area_diff_pct"):
+            for key in ("r", "rrmse_pct", "area_sim", "area_meas", "area_diff_pct"):
                 figures[f"{foot}_{axis}_{key}"] = m[key]
     return {**figures, "outputs": outputs}
 
@@ -317,6 +321,7 @@ def run_batch(inputs: Sequence[Path], out, *, steps: Sequence[str], options: Map
                 cluster.close()
     ordered = [records[n] for n in names]
     write_summaries(ordered, out, steps)
+    write_report(ordered, out, steps)
     return ordered
 
 
@@ -353,3 +358,94 @@ def _cell(v) -> str:
     if isinstance(v, (list, tuple)):
         return " ".join(map(str, v))
     return str(v)
+
+
+def _median(values):
+    import numpy as np
+
+    v = [x for x in values if isinstance(x, (int, float)) and math.isfinite(x)]
+    return float(np.median(v)) if v else None
+
+
+def _fmt(v, spec: str) -> str:
+    return "—" if v is None or (isinstance(v, float) and not math.isfinite(v)) else format(v, spec)
+
+
+def write_report(records: Sequence[ClipRecord], out, steps: Sequence[str]) -> Path:
+    """``out/report.html``: a page that needs no server or network. The GRF validation table in
+    the seed paper's layout (its published rows, then the median over this batch's feet of the
+    area under |F| predicted and measured and their relative difference) when the batch
+    validated; a row per clip (status, vertical and AP r and area difference per foot, or the
+    one-line error); every PNG in a clip's folder embedded (base64)."""
+    import base64
+    import html
+
+    from .output import atomic_path
+    from .validation import REFERENCE_AREAS
+
+    out = Path(out)
+    rows = sorted(records, key=lambda r: r.clip)
+    esc = html.escape
+    parts = ["<!DOCTYPE html>", '<html lang="en"><head><meta charset="utf-8">',
+             "<title>animuscle batch report</title>",
+             "<style>body{font-family:sans-serif;margin:2em;color:#222}table{border-collapse:collapse;"
+             "margin:1em 0}td,th{border:1px solid #bbb;padding:3px 8px;text-align:right}"
+             "th{background:#eee}td.l,th.l{text-align:left}tr.failed td{color:#a00}"
+             "img{max-width:900px;display:block;margin:0.5em 0}</style></head><body>",
+             "<h1>animuscle batch report</h1>",
+             f"<p>{len(rows)} clips, steps {esc(', '.join(steps))}: "
+             f"{sum(r.status != 'failed' for r in rows)} done, "
+             f"{sum(r.status == 'failed' for r in rows)} failed.</p>"]
+    feet = ("right", "left")
+    if "validate" in steps:
+        for axis, title in (("vertical", "Z-axis (vertical)"), ("ap", "X-axis (anterior-posterior)")):
+            sims = [r.figures.get(f"validate.{f}_{axis}_area_sim") for r in rows for f in feet]
+            meas = [r.figures.get(f"validate.{f}_{axis}_area_meas") for r in rows for f in feet]
+            diffs = [r.figures.get(f"validate.{f}_{axis}_area_diff_pct") for r in rows for f in feet]
+            n = sum(isinstance(d, (int, float)) and math.isfinite(d) for d in diffs)
+            parts += [f"<h2>GRF area under |F|, {title}</h2>",
+                      '<table class="grf"><tr><th class="l">model</th><th>simulation</th>'
+                      "<th>measuring</th><th>difference</th><th>rel. %</th></tr>"]
+            for name, sim, ref in REFERENCE_AREAS[axis]:
+                parts.append(f'<tr><td class="l">{esc(name)}</td><td>{sim:.2f}</td><td>{ref:.2f}</td>'
+                             f"<td>{sim - ref:.2f}</td><td>{100 * (sim - ref) / ref:+.1f}</td></tr>")
+            ms, mm, md = _median(sims), _median(meas), _median(diffs)
+            diff = None if ms is None or mm is None else ms - mm
+            parts.append(f'<tr><td class="l">animuscle, median of {n} feet (%cycle·BW)</td>'
+                         f"<td>{_fmt(ms, '.2f')}</td><td>{_fmt(mm, '.2f')}</td><td>{_fmt(diff, '.2f')}</td>"
+                         f"<td>{_fmt(md, '+.1f')}</td></tr></table>")
+        parts.append("<p>Published rows in the seed paper's units; ours in body weights summed over 101 "
+                     "samples of the window: compare the relative differences.</p>")
+    parts += ['<h2>Clips</h2><table class="clips"><tr><th class="l">clip</th><th class="l">status</th>']
+    cols = [(f, a, k) for f in feet for a in ("vertical", "ap") for k in ("r", "area_diff_pct")]
+    parts[-1] += "".join(f"<th>{f} {a} {'r' if k == 'r' else 'area %'}</th>" for f, a, k in cols) + "</tr>"
+    for r in rows:
+        if r.status == "failed":
+            parts.append(f'<tr class="failed"><td class="l">{esc(r.clip)}</td><td class="l">failed</td>'
+                         f'<td class="l" colspan="{len(cols)}">{esc(r.error or "")}</td></tr>')
+            continue
+        cells = "".join(
+            f"<td>{_fmt(r.figures.get(f'validate.{f}_{a}_{k}'), '.3f' if k == 'r' else '+.1f')}</td>"
+            for f, a, k in cols)
+        parts.append(f'<tr><td class="l"><a href="#{esc(r.clip)}">{esc(r.clip)}</a></td>'
+                     f'<td class="l">done</td>{cells}</tr>')
+    parts.append("</table>")
+    failed = [r for r in rows if r.status == "failed"]
+    if failed:
+        parts.append("<h2>Failures</h2><ul>" + "".join(
+            f"<li><b>{esc(r.clip)}</b> ({esc(r.file)}): {esc(r.error or '')}</li>" for r in failed) + "</ul>")
+    for r in rows:
+        if r.status == "failed":
+            continue
+        images = sorted((out / CLIPS / r.clip).glob("*.png"))
+        if not images:
+            continue
+        parts.append(f'<h3 id="{esc(r.clip)}">{esc(r.clip)}</h3>')
+        for img in images:
+            data = base64.b64encode(img.read_bytes()).decode("ascii")
+            parts.append(f'<img alt="{esc(img.name)}" src="data:image/png;base64,{data}">')
+    parts.append("</body></html>")
+    path = out / "report.html"
+    with atomic_path(path, force=True) as tmp:
+        tmp.write_text("\n".join(parts) + "\n", encoding="utf-8")
+    return path

@@ -191,3 +191,45 @@ def test_a_separate_scheduler_gives_the_same_summary(data_dir, tmp_path):
             p.wait(timeout=30)
     for name in ("summary.json", "summary.csv"):
         assert (tmp_path / "local" / name).read_bytes() == (tmp_path / "remote" / name).read_bytes()
+
+
+def _chromium() -> str:
+    path = (os.environ.get("ANIMUSCLE_CHROMIUM") or shutil.which("chromium")
+            or shutil.which("chromium-browser"))
+    if path is None:
+        pytest.fail("the report test needs a real browser: apt-get install chromium (.ci/run installs it), "
+                    "or set ANIMUSCLE_CHROMIUM to its executable")
+    return path
+
+
+@pytest.mark.realdata
+def test_report_opens_in_a_real_browser(data_dir, tmp_path, capsys):
+    """report.html in headless Chromium (Debian's, driven by playwright): no console error, one
+    table row per clip, the seed paper's GRF tables with our row, every figure embedded and drawn."""
+    from playwright.sync_api import sync_playwright
+
+    files = [data_dir / t for t in TRIALS[:2]] + [data_dir / "btkdata" / "Gait.c3d"]  # no mass: fails
+    out = tmp_path / "out"
+    code, _ = _batch([*map(str, files), "-o", str(out), "--plots"], capsys)
+    assert code == 1
+    page_file = out / "report.html"
+    pngs = sorted((out / "clips").rglob("*.png"))
+    assert len(pngs) >= 2
+    with sync_playwright() as pw:
+        browser = pw.chromium.launch(executable_path=_chromium(), headless=True, args=["--no-sandbox"])
+        page = browser.new_page()
+        errors = []
+        page.on("console", lambda m: errors.append(m.text) if m.type == "error" else None)
+        page.on("pageerror", lambda e: errors.append(str(e)))
+        page.goto(page_file.as_uri())
+        page.wait_for_load_state("load")
+        rows = page.locator("table.clips tr").count() - 1
+        grf = page.locator("table.grf").count()
+        ours = page.locator("table.grf tr", has_text="animuscle, median of 4 feet").count()
+        drawn = page.evaluate("Array.from(document.images).map(i => i.complete && i.naturalWidth > 0)")
+        failed_text = page.locator("tr.failed").inner_text()
+        browser.close()
+    assert errors == []
+    assert rows == 3 and grf == 2 and ours == 2
+    assert len(drawn) == len(pngs) and all(drawn)
+    assert "mass" in failed_text
