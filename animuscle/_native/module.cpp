@@ -5,6 +5,7 @@
 #include <pybind11/pybind11.h>
 #include <pybind11/stl.h>
 
+#include <algorithm>  // usik (std::copy)
 #include <array>
 #include <cstdint>
 #include <optional>
@@ -18,6 +19,7 @@
 #include "planar_dynamics.hpp"
 #include "planar_kinematics.hpp"
 #include "static_optimization.hpp"
+#include "usik.hpp"  // usik
 
 namespace py = pybind11;
 
@@ -351,6 +353,59 @@ py::tuple qp_dual_newton(const farray& A, const farray& b, const farray& h, cons
     return py::make_tuple(lam, x, converged, iterations);
 }
 
+// ---- usik (animuscle/usik): begin ----
+py::dict usik_integrate(const py::dict& coefficients, const farray& u, const farray& fl,
+                        const farray& kd, const iarray& point_head, double dt, int n_sub,
+                        const farray& s0, const farray& a0, const farray& c_m0,
+                        const farray& c_am0, const farray& c_t0, const farray& c_p0) {
+    require(u.ndim() == 2 && fl.ndim() == 2 && kd.ndim() == 2, "u, fl, kd must be two-dimensional");
+    const py::ssize_t n = u.shape(0), nh = u.shape(1), np = fl.shape(1);
+    require(n >= 1 && fl.shape(0) == n && kd.shape(0) == n && kd.shape(1) == np,
+            "fl and kd must be (n_frames, n_points)");
+    require(point_head.ndim() == 1 && point_head.shape(0) == np, "point_head must be (n_points,)");
+    require(s0.ndim() == 1 && s0.shape(0) == nh && a0.ndim() == 1 && a0.shape(0) == nh,
+            "s0 and a0 must be (n_heads,)");
+    for (const farray* x : {&c_m0, &c_am0, &c_t0, &c_p0})
+        require(x->ndim() == 1 && x->shape(0) == np, "point states must be (n_points,)");
+    require(n_sub >= 1 && dt > 0, "need n_sub >= 1 and dt > 0");
+    const std::int64_t* hp = point_head.data();
+    for (py::ssize_t p = 0; p < np; ++p) require(hp[p] >= 0 && hp[p] < nh, "point_head out of range");
+    auto get = [&coefficients](const char* key) { return coefficients[key].cast<double>(); };
+    const animuscle::UsikCoefficients c{get("tau_s_up"), get("tau_s_down"), get("tau_a_up"),
+                                        get("tau_a_down"), get("k_a"),      get("heads"),
+                                        get("km"),         get("pool"),     get("k_r"),
+                                        get("r4")};
+    py::array_t<double> s({n, nh}), a({n, nh});
+    py::array_t<double> cm({n, np}), cam({n, np}), ct({n, np}), cp({n, np});
+    py::array_t<double> x2({n, np}), x3({n, np}), x4({n, np});
+    std::copy(s0.data(), s0.data() + nh, s.mutable_data());
+    std::copy(a0.data(), a0.data() + nh, a.mutable_data());
+    std::copy(c_m0.data(), c_m0.data() + np, cm.mutable_data());
+    std::copy(c_am0.data(), c_am0.data() + np, cam.mutable_data());
+    std::copy(c_t0.data(), c_t0.data() + np, ct.mutable_data());
+    std::copy(c_p0.data(), c_p0.data() + np, cp.mutable_data());
+    const animuscle::UsikInputs in{n, nh, np, u.data(), fl.data(), kd.data(), hp, dt, n_sub};
+    const animuscle::UsikStates out{s.mutable_data(),  a.mutable_data(),  cm.mutable_data(),
+                                    cam.mutable_data(), ct.mutable_data(), cp.mutable_data(),
+                                    x2.mutable_data(),  x3.mutable_data(), x4.mutable_data()};
+    {
+        const py::gil_scoped_release release;  // safe: no Python objects touched below
+        animuscle::usik_integrate(c, in, out);
+    }
+    py::dict result;
+    result["s"] = s;
+    result["a"] = a;
+    result["c_m"] = cm;
+    result["c_am"] = cam;
+    result["c_t"] = ct;
+    result["c_p"] = cp;
+    result["x2"] = x2;
+    result["x3"] = x3;
+    result["x4"] = x4;
+    return result;
+}
+// ---- usik: end ----
+
 }  // namespace
 
 PYBIND11_MODULE(_native, m) {
@@ -425,4 +480,12 @@ equations); arguments are trusted.)doc");
 value, slope (n_axes, n_frames). Returns (rotation (n_bodies, 3, 3, n_frames), origin
 (n_bodies, 3, n_frames), twist (n_coordinates, 6, n_frames)); see animuscle.muscles.chain and
 body_chain.hpp. Arguments are trusted.)doc");
+    // ---- usik (animuscle/usik): begin ----
+    m.def("usik_integrate", &usik_integrate, py::arg("coefficients"), py::arg("u"), py::arg("fl"),
+          py::arg("kd"), py::arg("point_head"), py::arg("dt"), py::arg("n_sub"), py::arg("s0"),
+          py::arg("a0"), py::arg("c_m0"), py::arg("c_am0"), py::arg("c_t0"), py::arg("c_p0"),
+          R"doc(Usik mechanochemistry over all frames: the exact per-substep scheme of
+animuscle.usik.reference (see usik.hpp). u (n, n_heads); fl, kd (n, n_points); returns a dict
+of s, a (n, n_heads) and c_m, c_am, c_t, c_p, x2, x3, x4 (n, n_points). Validate in Python.)doc");
+    // ---- usik: end ----
 }

@@ -1,0 +1,94 @@
+"""Our closure of Usik's mechanochemistry: states, reactions, rate laws and stress (DESIGN 4.7).
+
+The seed paper (Wojnicz et al.) gives only Usik's mass balance of component k,
+ρ dy_k/dt = M_k Σ_j ν_kj J_j (+ Q_k^in from the fluid phase, Q_k^out to the environment);
+the rate laws and constants below are ours, with the sources of ``assets/usik.toml``.
+
+States per belly control volume (concentrations in mM = mol m⁻³): c_M free myosin heads,
+c_AM attached cross-bridges, c_T ATP, c_P ADP + Pi; per head the calcium-like s and the
+activation a, both in [0, 1]:
+
+    ds/dt = (u − s)/τ_s,   da/dt = (s − a)/τ_a,   each τ its "up" value while u > s
+
+(one switch for both stages, so that within a substep of constant u it never changes).
+
+Reactions (ν over M, AM, T, P) and rates (mM/s), θ = c_T (K_m + c_N)/(c_N (K_m + c_T)) (1 at
+rest), c* = H k_a/(k_a + k_d0), k_d(ṽ) = k_d0 (1 + η max(−ṽ, 0)):
+
+    J1  M ⇌ AM            (−1, +1, 0, 0)    k_a a f_L c_M − k_a (1 − a f_L) c_AM
+    J2  AM + T → M + P    (+1, −1, −1, +1)  k_d(ṽ) θ c_AM
+    J3  P → T             (0, 0, +1, −1)    k_r c_P           (rephosphorylation, Usik's Q^out)
+    J4  T → P             (0, 0, −1, +1)    r_act k_d0 c* θ s (calcium pumping)
+
+J1's forward term is DESIGN 4.7's; the reverse term (ours) makes the steady c_AM ∝ a f_L
+exactly. J4's θ (ours, the note had none) keeps c_T ≥ 0 for any load. The hydrolysis water
+(M_P = M_T + M_W) comes from the fluid phase, whose water c_W falls by what c_P gains, so
+Σ M_k c_k over both phases is invariant.
+
+Kinematics: l̃ = λ/λ_opt, ṽ = λ̇/(λ_opt v̂) (λ the fibre stretch of the solid). Nominal stress
+(Pa, along the fibres, per rest area):
+
+    P = σ_max [(c_AM/c*) g(ṽ) + f_PE(l̃) + β ṽ],   g = f_V(ṽ) (k_a + k_d(ṽ))/(k_a + k_d0)
+
+with f_L, f_PE, f_V of :mod:`animuscle.bondgraph.library.hill` and its β. At steady state
+c_AM/c* = a f_L (k_a + k_d0)/(k_a + k_d(ṽ)) θ-free at θ = 1, so P = σ_max (a f_L f_V + f_PE +
+β ṽ): the Hill module's muscle exactly.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..bondgraph.library.hill import HillCurves
+from .parameters import UsikParameters
+
+__all__ = ["CURVES", "atp_factor", "detachment_rate", "j1_affinity", "nominal_stress",
+           "reaction_rates", "velocity_factor"]
+
+#: The Hill module's curves (one implementation of f_L, f_PE, f_V).
+CURVES = HillCurves()
+
+GAS_CONSTANT = 8.314462618  # J/(mol K)
+
+
+def detachment_rate(p: UsikParameters, v_norm):
+    """k_d(ṽ) = k_d0 (1 + η max(−ṽ, 0)), 1/s."""
+    return p.detachment_rate * (1.0 + p.shortening_detachment_gain * np.maximum(-np.asarray(v_norm), 0.0))
+
+
+def atp_factor(p: UsikParameters, c_t):
+    """θ(c_T) = c_T (K_m + c_N) / (c_N (K_m + c_T)), 1 at c_T = c_N, 0 at c_T = 0."""
+    c_t = np.asarray(c_t)
+    return c_t * (p.hydrolysis_km + p.nucleotide_pool) / (p.nucleotide_pool * (p.hydrolysis_km + c_t))
+
+
+def velocity_factor(p: UsikParameters, v_norm, curves=CURVES):
+    """g(ṽ) = f_V(ṽ) (k_a + k_d(ṽ)) / (k_a + k_d0)."""
+    ka = p.attachment_rate
+    return curves.force_velocity(v_norm) * (ka + detachment_rate(p, v_norm)) / (ka + p.detachment_rate)
+
+
+def reaction_rates(p: UsikParameters, s, a, f_l, k_d, c_m, c_am, c_t, c_p) -> dict:
+    """J1 (net), J1 forward and reverse, J2, J3, J4 (mM/s), all shaped like c_am (s, a broadcast)."""
+    ka = p.attachment_rate
+    theta = atp_factor(p, c_t)
+    fwd = ka * a * f_l * c_m
+    rev = ka * (1.0 - a * f_l) * c_am
+    return {"j1": fwd - rev, "j1_forward": fwd, "j1_reverse": rev, "j2": k_d * theta * c_am,
+            "j3": p.regeneration_rate * c_p,
+            "j4": p.activation_atp_ratio * p.detachment_rate * p.attached_reference * theta * s
+            * np.ones_like(c_am)}
+
+
+def j1_affinity(p: UsikParameters, forward, reverse):
+    """A1 = R T ln(J1⁺/J1⁻), J/mol (inf where J1⁻ = 0 < J1⁺; 0 where both vanish)."""
+    with np.errstate(divide="ignore", invalid="ignore"):
+        out = GAS_CONSTANT * p.temperature * np.log(forward / reverse)
+    return np.where((forward == 0) & (reverse == 0), 0.0, out)
+
+
+def nominal_stress(p: UsikParameters, c_am, stretch, v_norm, curves=CURVES) -> tuple:
+    """(active, total) nominal stress, Pa: σ_max (c_AM/c*) g(ṽ) and that + σ_max (f_PE(l̃) + β ṽ)."""
+    active = p.max_stress * (c_am / p.attached_reference) * velocity_factor(p, v_norm, curves)
+    l_norm = np.asarray(stretch) / p.optimal_stretch
+    return active, active + p.max_stress * (curves.passive_force_length(l_norm) + p.fibre_damping * v_norm)
