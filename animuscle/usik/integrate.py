@@ -143,7 +143,11 @@ def _check(name: str, x, shape, lo=None, hi=None, where: str = "") -> np.ndarray
         bad |= x > hi
     if bad.any():
         idx = np.argwhere(bad)[0]
-        rng = "finite" + (f" and in [{lo}, {hi}]" if hi is not None else f" and >= {lo}" if lo is not None else "")
+        rng = "finite"
+        if hi is not None:
+            rng += f" and in [{lo}, {hi}]"
+        elif lo is not None:
+            rng += f" and >= {lo}"
         raise UsikError(f"{where}{name} must be {rng}: {x[tuple(idx)]} at "
                         + ", ".join(f"{ax} {i}" for ax, i in zip(("frame", "column"), idx, strict=False)))
     return x

@@ -31,7 +31,8 @@ Kinematics: l̃ = λ/λ_opt, ṽ = λ̇/(λ_opt v̂) (λ the fibre stretch of th
     P = σ_max [(c_AM/c*) g(ṽ) + f_PE(l̃) + β ṽ],   g = f_V(ṽ) (k_a + k_d(ṽ))/(k_a + k_d0)
 
 with f_L, f_PE, f_V of :mod:`animuscle.bondgraph.library.hill` and its β. At steady state
-c_AM/c* = a f_L (k_a + k_d0)/(k_a + k_d(ṽ)) θ-free at θ = 1, so P = σ_max (a f_L f_V + f_PE +
+c_AM/c* = a f_L (k_a + k_d0)/(k_a + k_d(ṽ)) (at θ = 1; θ stays within 1e-4 of 1 while the
+ATP pool falls by 0.4 % in 10 s of maximal effort), so P = σ_max (a f_L f_V + f_PE +
 β ṽ): the Hill module's muscle exactly.
 """
 
