@@ -9,6 +9,7 @@ fibre point at l̃ = 1 unless they say otherwise.
 from __future__ import annotations
 
 import dataclasses
+import itertools
 import math
 
 import numpy as np
@@ -42,7 +43,7 @@ def run(u, lam=None, rate=2000.0, heads=None, weight=None, **kw):
 
 def pulse_train(frequency, duration, rate=2000.0, width=0.005, start=0.05):
     """(n,) excitation: pulses of 1 and ``width`` s at ``frequency`` Hz from ``start`` (0: one)."""
-    t = np.arange(int(round(duration * rate))) / rate
+    t = np.arange(round(duration * rate)) / rate
     starts = [start] if frequency == 0 else np.arange(start, duration, 1.0 / frequency)
     u = np.zeros_like(t)
     for t0 in starts:
@@ -79,7 +80,7 @@ def test_bad_parameter_file_names_the_key_and_file(tmp_path, edit, key):
 def test_bad_inputs_name_frame_and_column():
     u = np.zeros((10, 2))
     u[4, 1] = 1.5
-    with pytest.raises(UsikError, match="excitation.*frame 4, column 1"):
+    with pytest.raises(UsikError, match=r"excitation.*frame 4, column 1"):
         run(u)
     u[4, 1] = np.nan
     with pytest.raises(UsikError, match="excitation"):
@@ -138,7 +139,7 @@ def _radau(u_sub, fl_sub, kd_sub, h, y0, p=P):
     keys = np.stack([u_sub, fl_sub, kd_sub], 1)
     change = np.flatnonzero(np.any(np.diff(keys, axis=0) != 0, axis=1)) + 1
     bounds = np.r_[0, change, len(u_sub)]
-    for b0, b1 in zip(bounds[:-1], bounds[1:], strict=True):
+    for b0, b1 in itertools.pairwise(bounds):
         ts = h * np.arange(b0, b1 + 1)
         sol = solve_ivp(rhs, (ts[0], ts[-1]), y, method="Radau", rtol=1e-10, atol=1e-14,
                         t_eval=ts, args=(u_sub[b0], fl_sub[b0], kd_sub[b0]))
@@ -248,7 +249,7 @@ def test_constant_velocity_steady_state_is_hill(v):
     t_move = 8.0 / kappa
     l0 = 1.0 - speed * t_move
     t_hold = 1.0
-    t = np.arange(int(round((t_hold + t_move) * rate)) + 1) / rate
+    t = np.arange(round((t_hold + t_move) * rate) + 1) / rate
     l_norm = l0 + speed * np.clip(t - t_hold, 0.0, None)
     lam_dot = np.where(t > t_hold, speed, 0.0) * P.optimal_stretch
     u = np.ones_like(t)

@@ -71,7 +71,25 @@ double dd4(double x0, double e0, double x1, double e1, double x2, double e2, dou
 
 struct HeadStep {
     double u, alpha, beta, xa, xb, ea, eb, s0, a0, int_s, int_a;
+    double e_ba, e_ba0;  // e[x_b, x_a], e[x_b, x_a, 0]
 };
+
+// e[x_b, x_k], e[x_a, x_b, x_k], e[0, x_a, x_b, x_k]: Newton's recursion with x_k last when
+// x_k is at least kTaylorSpread from each head node (reference._point_differences), else the
+// general routine.
+inline void point_differences(const HeadStep& g, double xk, double ek, double* d1, double* d2,
+                              double* d3) {
+    const double db = xk - g.xb, da = xk - g.xa;
+    if (std::fabs(db) >= kTaylorSpread && std::fabs(da) >= kTaylorSpread && -xk >= kTaylorSpread) {
+        *d1 = (ek - g.eb) / db;
+        *d2 = (*d1 - g.e_ba) / da;
+        *d3 = (*d2 - g.e_ba0) / xk;
+    } else {
+        *d1 = dd2(g.xb, g.eb, xk, ek);
+        *d2 = dd3(g.xa, g.ea, g.xb, g.eb, xk, ek);
+        *d3 = dd4(0.0, 1.0, g.xa, g.ea, g.xb, g.eb, xk, ek);
+    }
+}
 
 }  // namespace
 
@@ -111,6 +129,8 @@ void usik_integrate(const UsikCoefficients& c, const UsikInputs& in, const UsikS
                 const double dab = dd2(g.xa, g.ea, g.xb, g.eb);
                 const double d0ab = dd3(0.0, 1.0, g.xa, g.ea, g.xb, g.eb);
                 const double d00ab = dd4(0.0, 1.0, 0.0, 1.0, g.xa, g.ea, g.xb, g.eb);
+                g.e_ba = dab;
+                g.e_ba0 = d0ab;
                 g.s0 = s[k];
                 g.a0 = a[k];
                 g.int_s = g.s0 * h * d0a + g.u * g.alpha * h * h * d00a;
@@ -129,10 +149,10 @@ void usik_integrate(const UsikCoefficients& c, const UsikInputs& in, const UsikS
                 const double xk = -kappa * h;
                 const double ek = std::exp(xk);
                 const double ff = c.k_a * fli * c.heads;
-                const double drive =
-                    g.a0 * h * dd2(g.xb, g.eb, xk, ek) +
-                    g.s0 * g.beta * h * h * dd3(g.xa, g.ea, g.xb, g.eb, xk, ek) +
-                    g.u * g.alpha * g.beta * (h * h * h) * dd4(0.0, 1.0, g.xa, g.ea, g.xb, g.eb, xk, ek);
+                double d1, d2, d3;
+                point_differences(g, xk, ek, &d1, &d2, &d3);
+                const double drive = g.a0 * h * d1 + g.s0 * g.beta * h * h * d2 +
+                                     g.u * g.alpha * g.beta * (h * h * h) * d3;
                 const double cam1 = cam[p] * ek + ff * drive;
                 const double dy = cam1 - cam[p];
                 const double int_y = (ff * g.int_a - dy) / kappa;

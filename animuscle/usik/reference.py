@@ -27,6 +27,7 @@ g_max = (K_m + c_N) / (c_N K_m), which :func:`animuscle.usik.integrate.substeps`
 Divided differences (:func:`exp_divided_difference`): nodes sorted, Newton's table; a
 range of nodes closer than 0.1 is summed as its Taylor series about its smallest node
 (all terms positive), wider ranges by the recursion (at most 3 digits lost over 4 nodes).
+The three per-point differences add x_k to the head's table (:func:`_point_differences`).
 """
 
 from __future__ import annotations
@@ -76,6 +77,26 @@ def exp_divided_difference(nodes, exps) -> np.ndarray:
 def _dd(*pairs):
     nodes, exps = zip(*pairs, strict=True)
     return exp_divided_difference(np.broadcast_arrays(*nodes), np.broadcast_arrays(*exps))
+
+
+def _point_differences(xa, ea, xb, eb, e_ba, e_ba0, xk, ek):
+    """e[x_b, x_k], e[x_a, x_b, x_k], e[0, x_a, x_b, x_k] (per point): Newton's recursion with
+    x_k added last, e_ba = e[x_b, x_a] and e_ba0 = e[x_b, x_a, 0] known, where x_k is at least
+    TAYLOR_SPREAD from every other node; :func:`exp_divided_difference` elsewhere."""
+    db, da = xk - xb, xk - xa
+    fast = (np.abs(db) >= TAYLOR_SPREAD) & (np.abs(da) >= TAYLOR_SPREAD) & (-xk >= TAYLOR_SPREAD)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        d1 = (ek - eb) / db
+        d2 = (d1 - e_ba) / da
+        d3 = (d2 - e_ba0) / xk
+    if not fast.all():
+        slow = ~fast
+        z = (0.0, 1.0)
+        sa, sea, sb, seb, sk, sek = (x[slow] for x in (xa, ea, xb, eb, xk, ek))
+        d1[slow] = _dd((sb, seb), (sk, sek))
+        d2[slow] = _dd((sa, sea), (sb, seb), (sk, sek))
+        d3[slow] = _dd(z, (sa, sea), (sb, seb), (sk, sek))
+    return d1, d2, d3
 
 
 def integrate_reference(coefficients: dict, u, fl, kd, point_head, dt: float, n_sub: int,
@@ -137,9 +158,8 @@ def integrate_reference(coefficients: dict, u, fl, kd, point_head, dt: float, n_
             xk = -kappa * h
             ek = np.exp(xk)
             ff = ka * fli * heads
-            drive = (ap * h * _dd((xbp, ebp), (xk, ek))
-                     + sp * be * h * h * _dd((xap, eap), (xbp, ebp), (xk, ek))
-                     + up_ * al * be * h ** 3 * _dd(z, (xap, eap), (xbp, ebp), (xk, ek)))
+            d1, d2, d3 = _point_differences(xap, eap, xbp, ebp, dab[ph], d0ab[ph], xk, ek)
+            drive = ap * h * d1 + sp * be * h * h * d2 + up_ * al * be * h ** 3 * d3
             cam1 = cam * ek + ff * drive
             dy = cam1 - cam
             int_y = (ff * int_a[ph] - dy) / kappa

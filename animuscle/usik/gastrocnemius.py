@@ -1,0 +1,128 @@
+"""Our Usik closure on the four gastrocnemius heads: belly control volumes, stretch, PCSA.
+
+Control volumes (:func:`belly_points`): per head, the quadrature nodes of the solid's belly
+(0 ≤ w ≤ β): the (u, v) Gauss nodes of the volume quadrature (5 × 5) times the fibre nodes
+of :mod:`animuscle.spline_solid.gastrocnemius.measures` along [0, β] (6 per knot piece):
+600 per medial and 450 per lateral head, 2100 in all. Each stands for the rest volume
+det J_rest w_uvw (its weight, normalised per head); the tendon (w > β) has no chemistry.
+
+Kinematics (:func:`point_stretch`): λ_q = |∂x/∂w| / |∂X/∂w| at each node (DESIGN 4.6), from
+the deformed lattices of every frame.
+
+Force: F_h = PCSA_h Σ_q ω_q P_q with Ward's PCSA = V cos α / l_opt (Ward et al. 2009): V the
+head's rest volume (the solid's, calibrated to Ward's mass / density and scaled to the
+subject), α Ward's pennation, l_opt Ward's fibre length scaled like the solid's rest length.
+At Ward's size this gives 20.8 cm² medial and 9.7 cm² lateral (Ward's table: 21.1 and 9.7).
+Averaging the stress over the belly's volume is ours: a kinematic solid has no in-series
+force equilibrium along its fibres.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..bspline import span_quadrature, tensor_grid
+from ..spline_solid.gastrocnemius.anatomy import ARCHITECTURE_SHANK, HEAD_TYPE
+from ..spline_solid.gastrocnemius.deformation import Gastrocnemius, GastrocnemiusMotion
+from ..spline_solid.gastrocnemius.measures import _belly_grid
+from ..spline_solid.gastrocnemius.template import GastrocnemiusTemplate, load_template
+from ..spline_solid.lattices import blocks, determinants, volume_grid
+from ..spline_solid.solid import quadrature_order
+from .excitation import Excitation
+from .integrate import UsikError, UsikResult, simulate
+from .parameters import UsikParameters
+
+__all__ = ["BellyPoints", "belly_points", "point_stretch", "simulate_gastrocnemius", "ward_pcsa"]
+
+
+@dataclass(frozen=True, eq=False)
+class BellyPoints:
+    """The belly control volumes of the four heads.
+
+    head : (P,) int, each point's head (HEADS order); weight : (P,) rest volume each stands
+    for, normalised to 1 per head; volume : (P,) m³, that rest volume; nodes : per head the
+    (u, v, w) parameter grids; rest_speed : (P,) |∂X/∂w| at rest (m per unit w).
+    """
+
+    head: np.ndarray
+    weight: np.ndarray
+    volume: np.ndarray
+    nodes: tuple
+    rest_speed: np.ndarray
+
+    @property
+    def belly_volume(self) -> np.ndarray:
+        """(4,) m³, each head's rest belly volume."""
+        return np.bincount(self.head, weights=self.volume, minlength=len(self.nodes))
+
+
+def _rest_lattices(g: Gastrocnemius) -> np.ndarray:
+    return g.rest_length[:, None, None, None, None] * g.lattice
+
+
+def belly_points(g: Gastrocnemius) -> BellyPoints:
+    """The belly quadrature nodes of every head, with their rest volumes and speeds."""
+    (u, v, _), _ = volume_grid(g.knots, g.degree)
+    wuv_u, wuv_v = (span_quadrature(t, p, quadrature_order(p))[1]
+                    for t, p in zip(g.knots[:2], g.degree[:2], strict=True))
+    rest = _rest_lattices(g)
+    heads, vols, nodes, speed = [], [], [], []
+    for k in range(len(g.names)):
+        w, ww = _belly_grid(g, k)
+        det = determinants(g.knots, g.degree, rest[k], u, v, w)  # (P, Q, R)
+        dv = np.abs(det) * np.einsum("p,q,r->pqr", wuv_u, wuv_v, ww)  # left lattices are mirrored
+        jw, = tensor_grid(g.knots, g.degree, rest[k], (u, v, w), [(0, 0, 1)])
+        vols.append(dv.ravel())
+        speed.append(np.linalg.norm(jw, axis=-1).ravel())
+        heads.append(np.full(dv.size, k))
+        nodes.append((u, v, w))
+    vol = np.concatenate(vols)
+    head = np.concatenate(heads)
+    per_head = np.bincount(head, weights=vol)
+    return BellyPoints(head=head, weight=vol / per_head[head], volume=vol, nodes=tuple(nodes),
+                       rest_speed=np.concatenate(speed))
+
+
+def point_stretch(g: Gastrocnemius, motion: GastrocnemiusMotion, points: BellyPoints) -> np.ndarray:
+    """(n, P) fibre stretch λ = |∂x/∂w| / |∂X/∂w| at the belly points in every frame."""
+    cp = motion.control_points
+    n = cp.shape[0]
+    out = np.empty((n, points.head.size))
+    for k, (u, v, w) in enumerate(points.nodes):
+        cols = np.flatnonzero(points.head == k)
+        for blk in blocks(n):
+            jw, = tensor_grid(g.knots, g.degree, cp[blk, k], (u, v, w), [(0, 0, 1)])
+            out[blk, cols] = np.linalg.norm(jw, axis=-1).reshape(jw.shape[0], -1)
+    return out / points.rest_speed
+
+
+def ward_pcsa(g: Gastrocnemius, template: GastrocnemiusTemplate | None = None) -> np.ndarray:
+    """(4,) m², V cos α / l_opt per head (module docstring)."""
+    template = load_template() if template is None else template
+    out = []
+    for k, kind in enumerate(HEAD_TYPE):
+        head = template.heads[kind]
+        d0_ward = head.rest_length_per_shank * ARCHITECTURE_SHANK  # the solid's rest length at Ward's size
+        l_opt = head.anatomy.fibre_length * g.rest_length[k] / d0_ward
+        out.append(g.rest_volume[k] * np.cos(head.anatomy.pennation) / l_opt)
+    return np.array(out)
+
+
+def simulate_gastrocnemius(p: UsikParameters, g: Gastrocnemius, motion: GastrocnemiusMotion,
+                           excitation: Excitation, rate: float, *, points: BellyPoints | None = None,
+                           template: GastrocnemiusTemplate | None = None, **options) -> UsikResult:
+    """Our Usik closure on every belly point of the four heads over a trial at ``rate`` Hz.
+
+    excitation : (n, 4) in HEADS order, n the motion's frames; options go to :func:`simulate`
+    (``max_substep``, ``initial``, ``backend``).
+    """
+    n = motion.control_points.shape[0]
+    if excitation.values.shape != (n, len(g.names)):
+        raise UsikError(f"excitation ({excitation.source}) must be ({n}, {len(g.names)}), "
+                        f"got {excitation.values.shape}")
+    points = belly_points(g) if points is None else points
+    lam = point_stretch(g, motion, points)
+    return simulate(p, excitation.values, lam, points.head, points.volume, ward_pcsa(g, template),
+                    rate, heads=g.names, source=excitation.source, **options)
