@@ -36,3 +36,9 @@ set_source_files_properties(animuscle/_native/vector_math.cpp PROPERTIES
   COMPILE_OPTIONS "$<$<CXX_COMPILER_ID:GNU,Clang>:-ffast-math;-fopenmp-simd>")
 
 install(TARGETS _native LIBRARY DESTINATION animuscle)
+
+# ---- usik: begin ---- the point loops of the Usik kernel carry OpenMP SIMD pragmas (no threads,
+# no OpenMP runtime; element-wise operations only, so the results do not depend on the vector width).
+set_source_files_properties(animuscle/_native/usik.cpp PROPERTIES
+  COMPILE_OPTIONS "$<$<CXX_COMPILER_ID:GNU,Clang>:-fopenmp-simd>")
+# ---- usik: end ----

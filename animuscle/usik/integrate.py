@@ -42,10 +42,11 @@ def coefficients(p: UsikParameters) -> dict:
 
 def substeps(p: UsikParameters, dt: float, max_substep: float, kd_max: float) -> int:
     """Substeps per frame interval: h = dt/m ≤ max_substep and h g_max (k_d,max H + R₄) ≤ 1,
-    g_max = (K_m + c_N)/(c_N K_m), so that each substep uses less ATP than is there."""
+    g_max = (K_m + c_N)/(c_N K_m), so that each substep uses less ATP than is there; and
+    (k_a + k_d,max) h ≤ 700, the range of the kernel's exponential."""
     g_max = (p.hydrolysis_km + p.nucleotide_pool) / (p.nucleotide_pool * p.hydrolysis_km)
     rate = g_max * (kd_max * p.heads_total + coefficients(p)["r4"])
-    h = min(max_substep, 1.0 / rate)
+    h = min(max_substep, 1.0 / rate, 700.0 / (p.attachment_rate + kd_max))
     return max(1, math.ceil(dt / h * (1.0 - 1e-12)))
 
 

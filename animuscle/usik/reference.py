@@ -157,7 +157,7 @@ def integrate_reference(coefficients: dict, u, fl, kd, point_head, dt: float, n_
             kappa = ka + dk
             xk = -kappa * h
             ek = np.exp(xk)
-            ff = ka * fli * heads
+            ff = (ka * heads) * fli
             d1, d2, d3 = _point_differences(xap, eap, xbp, ebp, dab[ph], d0ab[ph], xk, ek)
             drive = ap * h * d1 + sp * be * h * h * d2 + up_ * al * be * h ** 3 * d3
             cam1 = cam * ek + ff * drive
