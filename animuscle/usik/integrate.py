@@ -16,7 +16,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .model import CURVES, detachment_rate, nominal_stress, reaction_rates
+from .model import CURVES, detachment_rate, hydrolysis_rate, nominal_stress
 from .parameters import UsikParameterError, UsikParameters
 from .reference import integrate_reference
 
@@ -195,8 +195,7 @@ def simulate(p: UsikParameters, excitation, stretch, point_head, point_weight, p
     n_sub = substeps(p, dt, max_substep, float(kd.max()))
     init = rest_state(p, nh, npt) if initial is None else initial
     st = integrate_states(p, u, fl, kd, ph, dt, n_sub, init, backend)
-    rates = reaction_rates(p, st["s"][:, ph], st["a"][:, ph], fl, kd, st["c_m"], st["c_am"],
-                           st["c_t"], st["c_p"])
+    atp_rate = hydrolysis_rate(p, st["s"][:, ph], kd, st["c_am"], st["c_t"])
     active, total = nominal_stress(p, st["c_am"], lam, v, curves)
 
     def hm(x):
@@ -207,7 +206,7 @@ def simulate(p: UsikParameters, excitation, stretch, point_head, point_weight, p
     return UsikResult(
         time=np.arange(n) * dt, heads=names, excitation=u, calcium=st["s"], activation=st["a"],
         attached_fraction=hm(st["c_am"]) / p.heads_total, atp=hm(st["c_t"]), adp_pi=hm(st["c_p"]),
-        atp_rate=hm(rates["j2"] + rates["j4"]), active_stress=hm(active), stress=mean_stress,
+        atp_rate=hm(atp_rate), active_stress=hm(active), stress=mean_stress,
         force=mean_stress * area, max_force=p.max_stress * area, stretch=lam, v_norm=v,
         c_m=st["c_m"], c_am=st["c_am"], c_t=st["c_t"], c_p=st["c_p"], x2=st["x2"], x3=st["x3"],
         x4=st["x4"], point_head=ph, point_weight=w, pcsa=area, n_sub=n_sub, source=source,

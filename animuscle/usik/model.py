@@ -43,7 +43,7 @@ import numpy as np
 from ..bondgraph.library.hill import HillCurves
 from .parameters import UsikParameters
 
-__all__ = ["CURVES", "atp_factor", "detachment_rate", "j1_affinity", "nominal_stress",
+__all__ = ["CURVES", "atp_factor", "detachment_rate", "hydrolysis_rate", "j1_affinity", "nominal_stress",
            "reaction_rates", "velocity_factor"]
 
 #: The Hill module's curves (one implementation of f_L, f_PE, f_V).
@@ -79,6 +79,12 @@ def reaction_rates(p: UsikParameters, s, a, f_l, k_d, c_m, c_am, c_t, c_p) -> di
             "j3": p.regeneration_rate * c_p,
             "j4": p.activation_atp_ratio * p.detachment_rate * p.attached_reference * theta * s
             * np.ones_like(c_am)}
+
+
+def hydrolysis_rate(p: UsikParameters, s, k_d, c_am, c_t):
+    """J2 + J4 = θ (k_d c_AM + r_act k_d0 c* s), mM/s: the ATP the fibre splits."""
+    r4 = p.activation_atp_ratio * p.detachment_rate * p.attached_reference
+    return atp_factor(p, c_t) * (k_d * c_am + r4 * s)
 
 
 def j1_affinity(p: UsikParameters, forward, reverse):
