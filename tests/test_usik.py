@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import dataclasses
 import itertools
-import math
 
 import numpy as np
 import pytest
@@ -339,14 +338,38 @@ def test_shortening_power_within_half_the_atp_free_energy(v):
 
 
 def test_substeps_keep_atp_positive_under_fast_shortening():
+    """With a small K_m (θ steep near c_T = 0) the substep shrinks below 1 ms so that a substep
+    never splits more ATP than is there: h g_max (k_d,max H + R4) <= 1."""
+    from animuscle.usik.model import detachment_rate
     p = dataclasses.replace(P, hydrolysis_km=0.01)
     rate = 100.0
     t = np.arange(50) / rate
-    lam = (1.2 - 1.0 * t)[:, None]  # ṽ = -0.1 ... and faster below
+    lam = (1.2 - 1.0 * t)[:, None]  # shortening at 1 λ_opt/s, ṽ = -0.1
     r = simulate(p, np.ones((50, 1)), lam, np.array([0]), np.ones(1), np.array([AREA]), rate)
     g_max = (p.hydrolysis_km + p.nucleotide_pool) / (p.nucleotide_pool * p.hydrolysis_km)
+    r4 = p.activation_atp_ratio * p.detachment_rate * p.attached_reference
     h = 1.0 / (rate * r.n_sub)
-    assert r.n_sub >= math.ceil(0.01 / 1e-3)
-    assert h * g_max * (r.v_norm.min() * -p.shortening_detachment_gain * p.detachment_rate
-                        * p.heads_total) <= 1.0
-    assert np.all(r.c_t >= 0)
+    bound = g_max * (float(detachment_rate(p, r.v_norm).max()) * p.heads_total + r4)
+    print(f"K_m 0.01 mM: {r.n_sub} substeps per 10 ms frame (h = {h * 1e3:.3f} ms, "
+          f"h x bound = {h * bound:.3f})")
+    assert r.n_sub > 10 and h * bound <= 1.0
+    assert np.all(r.c_t >= 0) and np.all(np.diff(r.x4, axis=0) >= 0)
+
+
+def test_a_run_split_in_two_equals_the_whole():
+    """Restarting from the state of frame k reproduces frames k.. of one run (the scheme is a
+    one-step map); a malformed initial state is refused."""
+    u, lam, heads, rate = _mixed_inputs(n=240)
+    whole = run(u, lam, rate, heads, stretch_rate=np.gradient(lam, 1 / rate, axis=0))
+    k = 97
+    state = {"s": whole.calcium[k], "a": whole.activation[k], "c_m": whole.c_m[k],
+             "c_am": whole.c_am[k], "c_t": whole.c_t[k], "c_p": whole.c_p[k]}
+    rest = run(u[k:], lam[k:], rate, heads, initial=state,
+               stretch_rate=np.gradient(lam, 1 / rate, axis=0)[k:])
+    for name in ("activation", "c_am", "c_t", "force"):
+        np.testing.assert_allclose(getattr(rest, name), getattr(whole, name)[k:], rtol=1e-13, atol=1e-16)
+    np.testing.assert_allclose(rest.x2, whole.x2[k:] - whole.x2[k], rtol=1e-12, atol=1e-15)
+    with pytest.raises(UsikError, match="lacks c_p"):
+        run(u, lam, rate, heads, initial={k_: v for k_, v in state.items() if k_ != "c_p"})
+    with pytest.raises(UsikError, match="initial a"):
+        run(u, lam, rate, heads, initial=dict(state, a=np.full(3, 1.5)))

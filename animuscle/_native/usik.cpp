@@ -235,6 +235,7 @@ void usik_integrate(const UsikCoefficients& c, const UsikInputs& in, const UsikS
     std::iota(order.begin(), order.end(), std::int64_t{0});
     std::stable_sort(order.begin(), order.end(),
                      [&in](std::int64_t x, std::int64_t y) { return in.head[x] < in.head[y]; });
+    const bool identity = std::is_sorted(in.head, in.head + np);  // then order[p] == p
     std::vector<std::int64_t> begin(nh + 1, 0);
     for (std::int64_t p = 0; p < np; ++p) ++begin[in.head[p] + 1];
     for (std::int64_t k = 0; k < nh; ++k) begin[k + 1] += begin[k];
@@ -255,7 +256,10 @@ void usik_integrate(const UsikCoefficients& c, const UsikInputs& in, const UsikS
         const double* src[4] = {in.fl + i * np, in.fl + (i + 1) * np, in.kd + i * np,
                                 in.kd + (i + 1) * np};
         for (int k = 0; k < 4; ++k)
-            for (std::int64_t p = 0; p < np; ++p) arr(FL0 + k)[p] = src[k][order[p]];
+            if (identity)
+                std::copy(src[k], src[k] + np, arr(FL0 + k));
+            else
+                for (std::int64_t p = 0; p < np; ++p) arr(FL0 + k)[p] = src[k][order[p]];
         for (int j = 0; j < in.n_sub; ++j) {
             const double f = (j + 0.5) / in.n_sub;
             for (std::int64_t k = 0; k < nh; ++k) {
@@ -299,7 +303,10 @@ void usik_integrate(const UsikCoefficients& c, const UsikInputs& in, const UsikS
         for (int k = 0; k < 7; ++k) {
             const double* from = arr(CM + k);
             double* to = outs[k] + op;
-            for (std::int64_t p = 0; p < np; ++p) to[order[p]] = from[p];
+            if (identity)
+                std::copy(from, from + np, to);
+            else
+                for (std::int64_t p = 0; p < np; ++p) to[order[p]] = from[p];
         }
     }
 }

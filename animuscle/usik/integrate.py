@@ -193,7 +193,14 @@ def simulate(p: UsikParameters, excitation, stretch, point_head, point_weight, p
     fl = curves.active_force_length(lam / p.optimal_stretch)
     kd = detachment_rate(p, v)
     n_sub = substeps(p, dt, max_substep, float(kd.max()))
-    init = rest_state(p, nh, npt) if initial is None else initial
+    if initial is None:
+        init = rest_state(p, nh, npt)
+    else:
+        missing = [k for k in STATE_NAMES if k not in initial]
+        if missing:
+            raise UsikError(f"initial state lacks {', '.join(missing)}")
+        init = {k: _check(f"initial {k}", initial[k], (nh,) if k in ("s", "a") else (npt,), 0.0,
+                          1.0 if k in ("s", "a") else None) for k in STATE_NAMES}
     st = integrate_states(p, u, fl, kd, ph, dt, n_sub, init, backend)
     atp_rate = hydrolysis_rate(p, st["s"][:, ph], kd, st["c_am"], st["c_t"])
     active, total = nominal_stress(p, st["c_am"], lam, v, curves)
