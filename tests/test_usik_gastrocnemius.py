@@ -253,3 +253,33 @@ def test_emg_excitation_of_a_real_trial(data_dir):
     from animuscle.errors import ModelError
     with pytest.raises(ModelError, match="R_gastrocnemius_medialis"):
         emg_excitation(flat)
+
+
+@pytest.mark.realdata
+def test_optimisation_excitation_of_a_real_trial(data_dir):
+    """The heads get static optimisation's gastrocnemius activation of their leg, which
+    balances the moments with the other muscles (its KKT residuals are the oracle)."""
+    from animuscle import analyze_trial, load_trial
+    from animuscle.muscles import (
+        default_muscle_set,
+        muscle_set_force,
+        path_geometry,
+        sagittal_body_kinematics,
+        static_optimization,
+    )
+    from animuscle.usik.excitation import optimisation_excitation
+
+    a = analyze_trial(load_trial(data_dir / "schreiber_moissenet_2019/2014001/dynamic/2014001_C4_05.c3d"))
+    e = optimisation_excitation(a.model, a.kin.q, a.kin.qd, a.top_down)
+    muscles = default_muscle_set(a.model)
+    geo = path_geometry(muscles, sagittal_body_kinematics(a.model, a.kin.q), a.kin.qd)
+    fa = muscle_set_force(muscles, geo).active_force_per_activation
+    so = static_optimization(geo.moment_arm, a.top_down, fa)
+    assert so.converged.all() and so.kkt.stationarity.max() < 1e-8
+    right, left = muscles.names.index("gastrocnemius_r"), muscles.names.index("gastrocnemius_l")
+    np.testing.assert_array_equal(e.values, so.activation[:, [right, right, left, left]])
+    assert "static optimisation" in e.source and e.values.max() <= 1.0
+    with pytest.raises(UsikError, match="frame 3"):
+        bad = a.top_down.copy()
+        bad[3, 5] = np.nan
+        optimisation_excitation(a.model, a.kin.q, a.kin.qd, bad)

@@ -3,6 +3,10 @@ the source recorded.
 
 - :func:`pulse_excitation`: rectangular pulse trains (twitches, tetani; for tests);
 - :func:`pattern_excitation`: a prescribed raised-cosine burst over the gait cycle;
+- :func:`optimisation_excitation`: static optimisation's gastrocnemius activation
+  (:mod:`animuscle.muscles`: the default sagittal set, OpenSim's Σ a², rigid tendons), taken
+  as the excitation of both heads of each leg (the note's u = a = f_SO/F_max(l, v); the
+  activation dynamics then delay it by about τ_a);
 - :func:`emg_excitation`: a trial's gastrocnemius EMG channel, linear envelope as in
   :mod:`animuscle.muscles.emg` (band-pass 20–450 Hz, full-wave rectification, 6 Hz
   zero-lag low-pass), at the point frames, scaled so that its peak over the trial is
@@ -23,7 +27,8 @@ from ..muscles.emg import BAND_HZ, LOWPASS_HZ, envelope_at_frames, linear_envelo
 from ..spline_solid.gastrocnemius.anatomy import HEADS, SIDE
 from .integrate import UsikError
 
-__all__ = ["Excitation", "emg_excitation", "pattern_excitation", "pulse_excitation"]
+__all__ = ["Excitation", "emg_excitation", "optimisation_excitation", "pattern_excitation",
+           "pulse_excitation"]
 
 
 @dataclass(frozen=True)
@@ -119,3 +124,32 @@ def emg_excitation(analogs, channel: str = "R_gastrocnemius_medialis", peak: flo
            else f"{peak:g} x envelope / reference {reference:g} {emg.units[0]}")
     return Excitation(values, f"EMG {channel} of {analogs.path}: band-pass {BAND_HZ[0]:g}-{BAND_HZ[1]:g} Hz, "
                       f"rectified, {LOWPASS_HZ:g} Hz low-pass, {how}", tuple(heads))
+
+
+def optimisation_excitation(model, q, qd, tau, heads=HEADS, sides=None, **options) -> Excitation:
+    """Static optimisation's gastrocnemius activation as the heads' excitation (module docstring).
+
+    model : the SagittalModel; q, qd : (n, 9) coordinates and their rates; tau : (n, 9)
+    generalised forces from inverse dynamics (NaN-free); options go to
+    :func:`animuscle.muscles.static_optimization` (``criterion`` etc.). Each head gets its
+    leg's ``gastrocnemius_r`` / ``gastrocnemius_l`` activation.
+    """
+    from ..muscles import (
+        default_muscle_set,
+        muscle_set_force,
+        path_geometry,
+        sagittal_body_kinematics,
+        static_optimization,
+    )
+    tau = np.asarray(tau, dtype=np.float64)
+    if not np.all(np.isfinite(tau)):
+        i = int(np.argwhere(~np.isfinite(tau))[0][0])
+        raise UsikError(f"static optimisation needs finite joint moments: NaN or inf at frame {i}")
+    muscles = default_muscle_set(model)
+    geo = path_geometry(muscles, sagittal_body_kinematics(model, q), qd)
+    force = muscle_set_force(muscles, geo)
+    so = static_optimization(geo.moment_arm, tau, force.active_force_per_activation, **options)
+    sides = SIDE if sides is None else np.asarray(sides)
+    cols = [muscles.names.index("gastrocnemius_r" if side > 0 else "gastrocnemius_l") for side in sides]
+    return Excitation(so.activation[:, cols], f"static optimisation ({so.criterion}, default sagittal "
+                      "muscle set): gastrocnemius activation", tuple(heads))
