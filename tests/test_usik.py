@@ -373,3 +373,28 @@ def test_a_run_split_in_two_equals_the_whole():
         run(u, lam, rate, heads, initial={k_: v for k_, v in state.items() if k_ != "c_p"})
     with pytest.raises(UsikError, match="initial a"):
         run(u, lam, rate, heads, initial=dict(state, a=np.full(3, 1.5)))
+
+
+def test_activation_is_the_two_stage_closed_form():
+    """Held u from s0, a0: s = u + (s0 − u) e^{−αt}, a = u + (a0 − u) e^{−βt}
+    + β (s0 − u)(e^{−αt} − e^{−βt})/(β − α) (α = 1/τ_s, β = 1/τ_a, 'up' values while u > s).
+    The kernel holds u at its midpoint value over each substep (linear between frames: the
+    substep across the switch holds 0.35), and is exact for held inputs."""
+    rate, u0 = 1000.0, 0.7
+    t = np.arange(501) / rate
+    u = np.where(t <= 0.2, u0, 0.0)
+    r = run(u, rate=rate)
+    held = 0.5 * (u[:-1] + u[1:])
+    s, a = [0.0], [0.0]
+    for uu in held:  # one closed-form step per held value
+        up = uu > s[-1]
+        al = 1 / (P.tau_calcium_up if up else P.tau_calcium_down)
+        be = 1 / (P.tau_activation_up if up else P.tau_activation_down)
+        h = 1 / rate
+        s0, a0 = s[-1], a[-1]
+        s.append(uu + (s0 - uu) * np.exp(-al * h))
+        a.append(uu + (a0 - uu) * np.exp(-be * h)
+                 + be * (s0 - uu) * (np.exp(-al * h) - np.exp(-be * h)) / (be - al))
+    err = max(np.max(np.abs(r.calcium[:, 0] - s)), np.max(np.abs(r.activation[:, 0] - a)))
+    print(f"activation against the closed form: max |Δ| {err:.1e}")
+    assert err <= 1e-14
