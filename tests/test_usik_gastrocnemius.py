@@ -15,7 +15,14 @@ from animuscle.spline_solid.gastrocnemius.anatomy import ANATOMY, ARCHITECTURE_S
 from animuscle.spline_solid.solid import BSplineSolid
 from animuscle.usik import UsikError, load_usik_parameters
 from animuscle.usik.excitation import Excitation, emg_excitation, pattern_excitation, pulse_excitation
-from animuscle.usik.gastrocnemius import belly_points, point_stretch, simulate_gastrocnemius, ward_pcsa
+from animuscle.usik.gastrocnemius import (
+    belly_points,
+    head_moments,
+    length_gradient,
+    point_stretch,
+    simulate_gastrocnemius,
+    ward_pcsa,
+)
 
 P = load_usik_parameters()
 
@@ -104,6 +111,30 @@ def test_point_stretch_against_finite_differences(model, muscle):
     assert np.all(np.abs(lam[0] - 1) < 0.2)
 
 
+def test_moment_arms_analytic_against_central_differences(model, muscle):
+    q, _ = walk(120)
+    grad = length_gradient(muscle, model, q)
+    dq = 1e-6
+    for j in range(9):
+        lengths = []
+        for sign in (1, -1):
+            qq = q.copy()
+            qq[:, j] += sign * dq
+            o, i = G.attachment_points(muscle, model, qq)
+            lengths.append(np.linalg.norm(i - o, axis=-1))
+        fd = (lengths[0] - lengths[1]) / (2 * dq)
+        assert np.max(np.abs(grad[..., j] - fd)) <= 1e-7, j
+    # right leg: hip 3, knee 4, ankle 5; the left leg's coordinates 6-8
+    knee, ankle = grad[:, :2, 4], grad[:, :2, 5]
+    print(f"right heads' arms over the walk: knee {(-knee).min() * 100:.2f}-{(-knee).max() * 100:.2f} cm "
+          f"(flexion shortens), ankle {ankle.min() * 100:.2f}-{ankle.max() * 100:.2f} cm (dorsiflexion "
+          "lengthens)")
+    assert np.all(knee < 0) and np.all(ankle > 0)
+    assert np.all(grad[:, :2, 6:] == 0) and np.all(np.abs(grad[:, :, 3]) < 1e-12)  # the hip: none
+    tau = head_moments(muscle, model, q, np.full((120, 4), 100.0))
+    np.testing.assert_allclose(tau, -100.0 * grad)
+
+
 def test_excitation_sources():
     e = pulse_excitation(100, 1000.0, 0, width=0.005, start=0.01, active=[1, 0, 0, 0])
     assert e.values.shape == (100, 4) and e.values[:, 0].sum() == 5 and e.values[:, 1:].sum() == 0
@@ -171,17 +202,8 @@ def _walk_check(path):
     phase = (at[ref] + (frames - events[ref]) / cycle) % 1.0
     force = r.force[:, :2].sum(1)
     peak_phase = phase[np.argmax(force)]
-    # moments at the right ankle: −F ∂D/∂q (central differences of the origin-insertion distance)
-    q = a.kin.q
-    dq = 1e-6
-    lengths = []
-    for sign in (1, -1):
-        qq = q.copy()
-        qq[:, 5] += sign * dq
-        o, i = G.attachment_points(g, a.model, qq)
-        lengths.append(np.linalg.norm(i - o, axis=-1))
-    arm = (lengths[0] - lengths[1]) / (2 * dq)
-    tau_g = -(r.force[:, :2] * arm[:, :2]).sum(1)
+    # the right heads' moment at the right ankle, −F ∂D/∂q (analytic arms)
+    tau_g = head_moments(g, a.model, a.kin.q, r.force)[:, :2, 5].sum(1)
     tau_id = a.bottom_up[:, 5]  # ankle generalised force; plantarflexion negative
     k = int(np.nanargmin(tau_id))
     share = tau_g[k] / tau_id[k]

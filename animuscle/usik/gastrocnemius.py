@@ -24,8 +24,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..bspline import span_quadrature, tensor_grid
-from ..spline_solid.gastrocnemius.anatomy import ARCHITECTURE_SHANK, HEAD_TYPE
-from ..spline_solid.gastrocnemius.deformation import Gastrocnemius, GastrocnemiusMotion
+from ..skeleton.model import SagittalModel, points_on_segment, segment_kinematics
+from ..spline_solid.gastrocnemius.anatomy import ARCHITECTURE_SHANK, FOOT, HEAD_TYPE, THIGH
+from ..spline_solid.gastrocnemius.deformation import Gastrocnemius, GastrocnemiusMotion, attachment_points
 from ..spline_solid.gastrocnemius.measures import _belly_grid
 from ..spline_solid.gastrocnemius.template import GastrocnemiusTemplate, load_template
 from ..spline_solid.lattices import blocks, determinants, volume_grid
@@ -34,7 +35,8 @@ from .excitation import Excitation
 from .integrate import UsikError, UsikResult, simulate
 from .parameters import UsikParameters
 
-__all__ = ["BellyPoints", "belly_points", "point_stretch", "simulate_gastrocnemius", "ward_pcsa"]
+__all__ = ["BellyPoints", "belly_points", "head_moments", "length_gradient", "point_stretch",
+           "simulate_gastrocnemius", "ward_pcsa"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -126,3 +128,33 @@ def simulate_gastrocnemius(p: UsikParameters, g: Gastrocnemius, motion: Gastrocn
     lam = point_stretch(g, motion, points)
     return simulate(p, excitation.values, lam, points.head, points.volume, ward_pcsa(g, template),
                     rate, heads=g.names, source=excitation.source, **options)
+
+
+def length_gradient(g: Gastrocnemius, model: SagittalModel, q) -> np.ndarray:
+    """(n, 4, 9) ∂D/∂q: how each head's origin-insertion distance D changes with each
+    coordinate (m per m or rad), analytic: with q̇ = e_j the points' velocities are ∂x/∂q_j
+    (the segment kinematics are linear in q̇), and ∂D/∂q_j = t · (∂I/∂q_j − ∂O/∂q_j),
+    t = (I − O)/D the line of action (the heads run straight, DESIGN 4.6)."""
+    q = np.asarray(q, dtype=np.float64)
+    n = q.shape[0]
+    origin, insertion = attachment_points(g, model, q)
+    d = insertion - origin
+    t = d[..., :2] / np.linalg.norm(d, axis=-1)[..., None]
+    out = np.empty((n, len(g.names), q.shape[1]))
+    for j in range(q.shape[1]):
+        qd = np.zeros_like(q)
+        qd[:, j] = 1.0
+        kin = segment_kinematics(model, q, qd)
+        for k in range(len(g.names)):
+            v_o = points_on_segment(kin, THIGH[k], g.origin[k, :2])[1]
+            v_i = points_on_segment(kin, FOOT[k], g.insertion[k, :2])[1]
+            out[:, k, j] = np.einsum("nc,nc->n", t[:, k], v_i - v_o)
+    return out
+
+
+def head_moments(g: Gastrocnemius, model: SagittalModel, q, force) -> np.ndarray:
+    """(n, 4, 9) generalised forces −F ∂D/∂q of each head's tension F (n, 4) N on every
+    coordinate, in the inverse dynamics' convention (N·m on the angles: at the ankle a
+    plantarflexing moment is negative, at the knee a flexing one has the sign of knee
+    flexion; the heads pull along their straight lines of action)."""
+    return -np.asarray(force)[..., None] * length_gradient(g, model, q)
