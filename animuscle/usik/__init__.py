@@ -4,11 +4,41 @@
 - :mod:`.model`: states, the four reactions, rate laws and stress;
 - :mod:`.reference`: the NumPy reference of the exact per-substep integrator (the C++
   kernel ``_native.usik_integrate`` does the same);
-- :mod:`.integrate`: :func:`simulate`, the time-major :class:`UsikResult`.
+- :mod:`.integrate`: :func:`simulate`, the time-major :class:`UsikResult`;
+- :mod:`.excitation`: excitation sources (pulse trains, a prescribed pattern, EMG, static
+  optimisation), each with its source recorded;
+- :mod:`.gastrocnemius`: the four heads' belly control volumes, stretch, Ward's PCSA, moment
+  arms, and :func:`simulate_gastrocnemius`.
+
+A trial, in short::
+
+    g = build_gastrocnemius(model); motion = deform_gastrocnemius(g, model, q)
+    exc = emg_excitation(read_analogs(path))             # or pattern_excitation(phase), ...
+    result = simulate_gastrocnemius(load_usik_parameters(), g, motion, exc, rate)
+    result.force                                         # (n, 4) N, HEADS order
 """
 
+from .excitation import (
+    Excitation,
+    emg_excitation,
+    optimisation_excitation,
+    pattern_excitation,
+    pulse_excitation,
+)
+from .gastrocnemius import (
+    BellyPoints,
+    belly_points,
+    head_moments,
+    length_gradient,
+    point_stretch,
+    simulate_gastrocnemius,
+    ward_pcsa,
+)
 from .integrate import UsikError, UsikResult, integrate_states, rest_state, simulate, substeps
 from .parameters import UsikParameterError, UsikParameters, load_usik_parameters
 
-__all__ = ["UsikError", "UsikParameterError", "UsikParameters", "UsikResult", "integrate_states",
-           "load_usik_parameters", "rest_state", "simulate", "substeps"]
+__all__ = ["BellyPoints", "Excitation", "UsikError", "UsikParameterError", "UsikParameters",
+           "UsikResult", "belly_points", "emg_excitation", "head_moments", "integrate_states",
+           "length_gradient", "load_usik_parameters", "optimisation_excitation", "pattern_excitation",
+           "point_stretch", "pulse_excitation", "rest_state", "simulate", "simulate_gastrocnemius",
+           "substeps", "ward_pcsa"]
