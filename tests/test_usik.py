@@ -22,10 +22,10 @@ from animuscle.bondgraph.library.hill import (
     passive_force_length,
 )
 from animuscle.usik import UsikError, UsikParameterError, load_usik_parameters, simulate
-from animuscle.usik.model import GAS_CONSTANT
 from animuscle.usik.parameters import parameter_names
 
 P = load_usik_parameters()
+GAS_CONSTANT = 8.314462618  # J/(mol K), CODATA 2018
 AREA = 1e-4  # m², so that F0 = σ_max × 1 cm²
 
 

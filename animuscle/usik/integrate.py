@@ -37,7 +37,7 @@ def coefficients(p: UsikParameters) -> dict:
             "tau_a_up": p.tau_activation_up, "tau_a_down": p.tau_activation_down,
             "k_a": p.attachment_rate, "heads": p.heads_total, "km": p.hydrolysis_km,
             "pool": p.nucleotide_pool, "k_r": p.regeneration_rate,
-            "r4": p.activation_atp_ratio * p.detachment_rate * p.attached_reference}
+            "r4": p.pumping_coefficient}
 
 
 def substeps(p: UsikParameters, dt: float, max_substep: float, kd_max: float) -> int:
@@ -45,7 +45,7 @@ def substeps(p: UsikParameters, dt: float, max_substep: float, kd_max: float) ->
     g_max = (K_m + c_N)/(c_N K_m), so that each substep uses less ATP than is there; and
     (k_a + k_d,max) h ≤ 700, the range of the kernel's exponential."""
     g_max = (p.hydrolysis_km + p.nucleotide_pool) / (p.nucleotide_pool * p.hydrolysis_km)
-    rate = g_max * (kd_max * p.heads_total + coefficients(p)["r4"])
+    rate = g_max * (kd_max * p.heads_total + p.pumping_coefficient)
     h = min(max_substep, 1.0 / rate, 700.0 / (p.attachment_rate + kd_max))
     return max(1, math.ceil(dt / h * (1.0 - 1e-12)))
 

@@ -43,14 +43,11 @@ import numpy as np
 from ..bondgraph.library.hill import HillCurves
 from .parameters import UsikParameters
 
-__all__ = ["CURVES", "atp_factor", "detachment_rate", "hydrolysis_rate", "j1_affinity", "nominal_stress",
-           "reaction_rates", "velocity_factor"]
+__all__ = ["CURVES", "atp_factor", "detachment_rate", "hydrolysis_rate", "nominal_stress",
+           "velocity_factor"]
 
 #: The Hill module's curves (one implementation of f_L, f_PE, f_V).
 CURVES = HillCurves()
-
-GAS_CONSTANT = 8.314462618  # J/(mol K)
-
 
 def detachment_rate(p: UsikParameters, v_norm):
     """k_d(ṽ) = k_d0 (1 + η max(−ṽ, 0)), 1/s."""
@@ -69,29 +66,9 @@ def velocity_factor(p: UsikParameters, v_norm, curves=CURVES):
     return curves.force_velocity(v_norm) * (ka + detachment_rate(p, v_norm)) / (ka + p.detachment_rate)
 
 
-def reaction_rates(p: UsikParameters, s, a, f_l, k_d, c_m, c_am, c_t, c_p) -> dict:
-    """J1 (net), J1 forward and reverse, J2, J3, J4 (mM/s), all shaped like c_am (s, a broadcast)."""
-    ka = p.attachment_rate
-    theta = atp_factor(p, c_t)
-    fwd = ka * a * f_l * c_m
-    rev = ka * (1.0 - a * f_l) * c_am
-    return {"j1": fwd - rev, "j1_forward": fwd, "j1_reverse": rev, "j2": k_d * theta * c_am,
-            "j3": p.regeneration_rate * c_p,
-            "j4": p.activation_atp_ratio * p.detachment_rate * p.attached_reference * theta * s
-            * np.ones_like(c_am)}
-
-
 def hydrolysis_rate(p: UsikParameters, s, k_d, c_am, c_t):
     """J2 + J4 = θ (k_d c_AM + r_act k_d0 c* s), mM/s: the ATP the fibre splits."""
-    r4 = p.activation_atp_ratio * p.detachment_rate * p.attached_reference
-    return atp_factor(p, c_t) * (k_d * c_am + r4 * s)
-
-
-def j1_affinity(p: UsikParameters, forward, reverse):
-    """A1 = R T ln(J1⁺/J1⁻), J/mol (inf where J1⁻ = 0 < J1⁺; 0 where both vanish)."""
-    with np.errstate(divide="ignore", invalid="ignore"):
-        out = GAS_CONSTANT * p.temperature * np.log(forward / reverse)
-    return np.where((forward == 0) & (reverse == 0), 0.0, out)
+    return atp_factor(p, c_t) * (k_d * c_am + p.pumping_coefficient * s)
 
 
 def nominal_stress(p: UsikParameters, c_am, stretch, v_norm, curves=CURVES) -> tuple:

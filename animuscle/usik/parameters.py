@@ -77,6 +77,11 @@ class UsikParameters:
         return self.heads_total * self.attachment_rate / (self.attachment_rate + self.detachment_rate)
 
     @property
+    def pumping_coefficient(self) -> float:
+        """R₄ = r_act k_d0 c*, mM/s: calcium pumping's ATP use at s = 1, θ = 1 (reaction 4)."""
+        return self.activation_atp_ratio * self.detachment_rate * self.attached_reference
+
+    @property
     def product_molar_mass(self) -> float:
         """M_P = M_ATP + M_H2O, g/mol: ADP + Pi (tabulated neutral species 427.20 + 97.99 =
         525.19), taken as the sum so that the two-phase mass balance closes exactly (ours)."""
