@@ -1,4 +1,5 @@
-// See usik.hpp and animuscle/usik/reference.py (the same operations in the same order).
+// See usik.hpp and animuscle/usik/reference.py: the same scheme, operation for operation, except
+// the point loops' exponential (exp_nonpositive, within 2 ulp of std::exp).
 #include "usik.hpp"
 
 #include <algorithm>
