@@ -36,7 +36,7 @@ _LAZY = {
     "Event": "trial", "ForcePlate": "trial", "Trial": "trial", "load_trial": "trial",
     "TrialValidation": "validation", "validate_trial": "validation",
 }
-_SUBMODULES = ("muscles",)
+_SUBMODULES = ("muscles", "usik")
 
 
 def __getattr__(name: str):
@@ -85,5 +85,6 @@ __all__ = [
     "inverse_dynamics",
     "load_trial",
     "muscles",
+    "usik",
     "validate_trial",
 ]
