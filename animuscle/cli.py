@@ -28,6 +28,9 @@ examples:
   animuscle export walk.c3d -o walk.usdc       skeleton animation + muscle meshes as USD
   animuscle blend walk.c3d --keys every:10 -o inbetween.usdc --json
                                                fill every 10th frame's gaps three ways, scored
+  animuscle muscles walk.c3d -o out/           muscle activations and forces, EMG beside them
+  animuscle muscles --osim M.osim --motion IK.mot --external-loads GRF.xml -o out/
+                                               the same on an OpenSim user's own files
   animuscle demo -o demo/                      the whole pipeline on the bundled synthetic walk
   animuscle batch data/ -o out/ --resume       every clip under data/ on a local Dask cluster
 """
@@ -56,6 +59,29 @@ examples:
       (to_s in --json); the figure shows every method's angles, foot height and slide
 """
 
+
+MUSCLES_EXAMPLES = """\
+examples:
+  animuscle muscles walk.c3d -o out/
+      our pipeline: the 7-segment skeleton's moments shared among the default set of nine
+      muscles per leg (Σ a²), EMG envelopes beside the activations where the trial has EMG
+  animuscle muscles walk.c3d -o out/ --criterion endurance --tendon compliant --json
+      Crowninshield and Brand's Σ (f/PCSA)³, tendons in equilibrium; a summary as JSON
+  animuscle muscles --osim subject01.osim --motion subject01_walk_IK.mot \\
+                    --external-loads subject01_walk_grf.xml -o out/
+      an OpenSim user's model, IK motion and GRF, solved as OpenSim's Static Optimization
+      does (rigid tendon, F_a as OpenSim computes it, a >= minimum_activation); compare
+      out/subject01_walk_IK_activations.sto with OpenSim's column by column
+  animuscle muscles --osim subject01.osim --motion walk.mot --external-loads grf.xml \\
+                    --cutoff 6 --correct-degrees -o out/
+      low-pass the motion at 6 Hz first; read angles whose inDegrees header is wrong
+      in the unit their range shows
+
+writes into DIR: <stem>_activations.sto and <stem>_forces.sto (OpenSim's layout: time, then
+one column per muscle), <stem>_static_optimization.csv (moments, reserves, moment arms, EMG
+envelopes; units in its header) and <stem>_activation_r.png / _l.png (activation against
+the EMG envelope over the gait cycle)
+"""
 
 BATCH_EXAMPLES = """\
 examples:
@@ -155,6 +181,45 @@ def build_parser() -> argparse.ArgumentParser:
                    help="also the predicted and measured GRF as time-sampled lines at the centre of pressure")
     p.add_argument("--force", action="store_true", help="replace an existing output")
     _model_options(p)
+    _common(p)
+
+    p = sub.add_parser("muscles", help="muscle activations and forces by static optimisation",
+                       description=textwrap.fill(  # wrapped here: the raw formatter keeps the epilog
+                           "Share the joint moments among muscles, every frame at once: minimise "
+                           "the criterion subject to Σ r·f = τ (r = -∂L/∂q from the muscles' "
+                           "paths), 0 <= a <= 1, with a 1 N·m reserve actuator per hip, knee and "
+                           "ankle coordinate (reported where used). From a C3D trial (our "
+                           "skeleton and default muscle set, EMG beside the activations) or from "
+                           "OpenSim files (--osim, --motion, --external-loads).",
+                           80, break_on_hyphens=False),
+                       epilog=MUSCLES_EXAMPLES, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("trial", type=Path, nargs="?", metavar="TRIAL.c3d",
+                   help="a C3D trial (or give --osim, --motion and --external-loads)")
+    p.add_argument("--osim", type=Path, metavar="MODEL.osim", help="OpenSim model (sagittal coordinates)")
+    p.add_argument("--motion", type=Path, metavar="IK.mot", help="OpenSim coordinates (IK result)")
+    p.add_argument("--external-loads", type=Path, metavar="GRF.xml",
+                   help="OpenSim ExternalLoads file (its datafile: the GRF .mot)")
+    p.add_argument("-o", "--output", type=Path, required=True, metavar="DIR", help="output folder")
+    p.add_argument("--criterion", choices=("activation", "stress", "endurance"), default="activation",
+                   help="Σ a² (OpenSim's), Σ (f/PCSA)² (the seed paper's) or Σ (f/PCSA)³ "
+                        "(Crowninshield and Brand's); default activation")
+    p.add_argument("--tendon", choices=("rigid", "compliant"), default="rigid",
+                   help="rigid (OpenSim's static-optimisation assumption) or compliant (in "
+                        "equilibrium with the fibres); default rigid")
+    p.add_argument("--muscles", default="default", metavar="default|MODEL.osim",
+                   help="the muscle set: default (C3D: the nine sagittal muscles per leg; "
+                        "OpenSim: the --osim model's own muscles) or another .osim's muscles "
+                        "(OpenSim inputs only: their paths must use --osim's bodies)")
+    p.add_argument("--cutoff", type=float, metavar="HZ",
+                   help="low-pass cut-off, Hz (C3D: markers and forces, default 6; OpenSim: the "
+                        "motion's coordinates, default none, as given)")
+    p.add_argument("--correct-degrees", action="store_true",
+                   help="OpenSim motion: read angles in the unit their range shows when the "
+                        "inDegrees header disagrees (default: refuse)")
+    p.add_argument("--mass", type=float, metavar="KG",
+                   help="C3D: subject mass in kg, where the file has none (overrides the file)")
+    p.add_argument("--no-plots", action="store_true", help="no PNG figures")
+    p.add_argument("--force", action="store_true", help="replace existing outputs")
     _common(p)
 
     p = sub.add_parser("demo", help="the whole pipeline on the bundled synthetic walk",
@@ -665,6 +730,91 @@ def cmd_blend(args) -> int:
     return 0
 
 
+# -------------------------------------------------------------------------- muscles
+
+def _muscles_inputs(args) -> str:
+    """Which route the arguments ask for ("c3d" or "opensim"), every input checked to exist."""
+    from .errors import ModelError
+
+    opensim = {"--osim": args.osim, "--motion": args.motion, "--external-loads": args.external_loads}
+    given = [k for k, v in opensim.items() if v is not None]
+    if args.trial is not None and given:
+        raise ModelError(f"muscles takes a C3D trial or OpenSim files, not both ({args.trial} and "
+                         f"{', '.join(given)})")
+    if args.trial is None:
+        missing = [k for k, v in opensim.items() if v is None]
+        if missing:
+            raise ModelError("muscles needs TRIAL.c3d, or --osim, --motion and --external-loads "
+                             f"(missing: {', '.join(missing)})")
+    for path in ([args.trial] if args.trial is not None else opensim.values()):
+        if not Path(path).is_file():
+            raise AnimuscleError(f"{path}: no such file")
+    if args.muscles != "default":
+        if args.trial is not None:
+            raise ModelError(f"--muscles {args.muscles}: an OpenSim model's muscles can only be used "
+                             "with OpenSim inputs (--osim): their paths are fixed in the model's "
+                             "bodies (pelvis, femur_r, tibia_r, ...), which our C3D skeleton's "
+                             "segments do not match point for point; use --muscles default")
+        if Path(args.muscles).suffix.lower() != ".osim" or not Path(args.muscles).is_file():
+            raise ModelError(f"--muscles {args.muscles}: expected default or an existing .osim file")
+    return "c3d" if args.trial is not None else "opensim"
+
+
+def cmd_muscles(args) -> int:
+    import time
+
+    from .muscle_analysis import analyze_opensim_muscles, analyze_trial_muscles
+    from .output import check_output
+    from .reporting import muscle_analysis_summary, write_muscle_analysis
+
+    route = _muscles_inputs(args)
+    out = args.output
+    stem = (args.trial if route == "c3d" else args.motion).stem
+    names = [f"{stem}_activations.sto", f"{stem}_forces.sto", f"{stem}_static_optimization.csv"]
+    if not args.no_plots:
+        names += [f"{stem}_activation_r.png", f"{stem}_activation_l.png"]
+    if out.exists():
+        for name in names:  # before any work
+            check_output(out / name, force=args.force)
+
+    def bar(stages):
+        return _progress(stages, args, desc="muscles", unit="stage")
+
+    start = time.perf_counter()
+    if route == "c3d":
+        r = analyze_trial_muscles(args.trial, mass=args.mass,
+                                  cutoff=6.0 if args.cutoff is None else args.cutoff,
+                                  criterion=args.criterion, tendon=args.tendon, progress=bar)
+    else:
+        r = analyze_opensim_muscles(args.osim, args.motion, args.external_loads,
+                                    muscles_file=None if args.muscles == "default" else args.muscles,
+                                    criterion=args.criterion, tendon=args.tendon, cutoff=args.cutoff,
+                                    correct_degrees=args.correct_degrees, progress=bar)
+    ms_per_frame = 1e3 * (time.perf_counter() - start) / r.n_frames
+    if not out.exists():
+        out.mkdir(parents=True)
+    written = write_muscle_analysis(r, out, plots=not args.no_plots, force=args.force)
+    summary = muscle_analysis_summary(r, ms_per_frame=ms_per_frame, outputs=written)
+    if args.json:
+        print(json.dumps(summary, allow_nan=False))
+    elif not args.quiet:
+        print(f"{r.source}: {r.n_frames} frames, {len(r.muscles)} muscles, {r.criterion} criterion, "
+              f"{r.tendon} tendon, {ms_per_frame:.2f} ms per frame")
+        for m, peak in summary["peak_activation"].items():
+            e = summary["emg"].get(m)
+            print(f"  {m:28s} peak activation {peak:.3f}"
+                  + ("" if e is None or e["r"] is None else
+                     f"   EMG {e['channel']}: r {e['r']:.2f}, lag {e['lag_ms']:.0f} ms"))
+        print("  largest reserve: " + ", ".join(f"{c} {v:.2f} N·m"
+                                                for c, v in summary["reserve_max_nm"].items()))
+        if summary["frames_needing_reserve"]:
+            print(f"  {summary['frames_needing_reserve']} frames needed a reserve above 1 N·m: "
+                  "the muscles could not meet those moments alone")
+        for p in written:
+            print(f"wrote {p}")
+    return 0
+
+
 # ---------------------------------------------------------------------------- batch
 
 def _batch_export(a, clip_dir: Path, stem: str, options) -> dict:
@@ -723,7 +873,7 @@ def cmd_batch(args) -> int:
 
 
 COMMANDS = {"info": cmd_info, "analyze": cmd_analyze, "validate": cmd_validate,
-            "export": cmd_export, "demo": cmd_demo,
+            "export": cmd_export, "demo": cmd_demo, "muscles": cmd_muscles,
             "sit-to-stand": cmd_sit_to_stand, "blend": cmd_blend, "batch": cmd_batch}
 
 

@@ -10,7 +10,10 @@ with ``force``.
   :func:`write_muscles` (``<stem>_muscles.csv``, ``.png`` and the meshes' ``.npz``);
 - ``validate``: :func:`format_validation` (the seed paper's GRF-area tables and per-trial
   metrics) and :func:`plot_validation`;
-- ``sit-to-stand``: :func:`format_sit_to_stand` and :func:`plot_sit_to_stand`.
+- ``sit-to-stand``: :func:`format_sit_to_stand` and :func:`plot_sit_to_stand`;
+- ``muscles``: :func:`write_muscle_analysis` (``<stem>_activations.sto``,
+  ``<stem>_forces.sto``, ``<stem>_static_optimization.csv``, ``<stem>_activation_r.png`` and
+  ``_l.png``), :func:`muscle_activation_figure` and :func:`muscle_analysis_summary`.
 """
 
 from __future__ import annotations
@@ -31,12 +34,15 @@ __all__ = [
     "analysis_figure",
     "format_sit_to_stand",
     "format_validation",
+    "muscle_activation_figure",
+    "muscle_analysis_summary",
     "muscles_figure",
     "plot_sit_to_stand",
     "plot_validation",
     "sit_to_stand_figures",
     "validation_figure",
     "write_analysis",
+    "write_muscle_analysis",
     "write_muscles",
 ]
 
@@ -47,11 +53,14 @@ MOMENT_HEADERS = {
 }
 
 
-def _write_csv(path: Path, comment: str, header, columns, decimals: int, force: bool) -> None:
-    """One commented CSV, written atomically: ``# animuscle analyze: <comment>``, the
-    header row, then the columns side by side rounded to ``decimals``."""
+def _write_csv(path: Path, comment: str, header, columns, decimals: int, force: bool,
+               command: str = "analyze") -> None:
+    """One commented CSV, written atomically: ``# animuscle <command>: <comment>`` (one
+    ``# `` line per line of ``comment``), the header row, then the columns side by side
+    rounded to ``decimals``."""
     with atomic_path(path, force=force) as tmp, open(tmp, "w", newline="") as fh:
-        fh.write(f"# animuscle analyze: {comment}\n")
+        first, *more = comment.split("\n")
+        fh.write(f"# animuscle {command}: {first}\n" + "".join(f"# {line}\n" for line in more))
         w = csv.writer(fh)
         w.writerow(header)
         w.writerows(np.column_stack(columns).round(decimals).tolist())
@@ -369,3 +378,170 @@ def format_sit_to_stand(result: SitToStandResult) -> str:
     lines.append(f"tendon tension from {result.muscle_force.min():.4g} to "
                  f"{result.muscle_force.max():.4g} N")
     return "\n".join(lines)
+
+
+# ------------------------------------------------------------------ muscles (static optimisation)
+
+def _number(x) -> float | None:
+    """A finite float, or None (strict JSON has no NaN)."""
+    x = float(x)
+    return x if np.isfinite(x) else None
+
+
+def write_muscle_analysis(r, out_dir: Path, *, plots: bool = True, force: bool = False) -> list[Path]:
+    """What ``animuscle muscles`` writes for r (:class:`animuscle.muscle_analysis.MuscleAnalysis`)
+    into out_dir; returns the paths.
+
+    - ``<stem>_activations.sto`` and ``<stem>_forces.sto``: OpenSim's table layout
+      (:func:`animuscle.io.opensim_storage.write_storage`): a ``time`` column (s), then one
+      column per muscle named as in the model; activations (0-1) and muscle-tendon forces
+      (N, along the tendon, a F_a + F_p; F_p left out where the problem is OpenSim's).
+    - ``<stem>_static_optimization.csv``: per frame the moments met (N·m), the reserves
+      (N·m), whether each τ came from the measured GRF, the moment arms (m per rad) of every
+      muscle about every coordinate it crosses, and the EMG envelopes (V) with their
+      normalised values (peak over the frames 1); its commented header states units
+      and signs.
+    - ``<stem>_activation_r.png``, ``_l.png``: :func:`muscle_activation_figure` per leg.
+    """
+    from .io.opensim_storage import Storage, write_storage
+
+    out_dir = Path(out_dir)
+    stem = Path(r.source).stem
+    so = r.so
+    note = (f"static optimisation of {Path(r.source).name}: {r.criterion} criterion, {r.tendon} tendon, "
+            f"{'OpenSim' if r.as_opensim else 'physiological'} muscle force",)
+    act = out_dir / f"{stem}_activations.sto"
+    frc = out_dir / f"{stem}_forces.sto"
+    write_storage(act, Storage(r.time, r.muscles, so.activation, name="Static Optimization activations",
+                               notes=("animuscle muscles: activations (0-1)", *note)), force=force)
+    write_storage(frc, Storage(r.time, r.muscles, so.force, name="Static Optimization forces",
+                               notes=("animuscle muscles: muscle-tendon forces (N)", *note)),
+                  force=force)
+    header = ["time_s"] + [f"measured_{c}" for c in r.coordinates]
+    columns = [r.time] + list(r.measured_moments.T.astype(float))
+    header += [f"moment_{c}_Nm" for c in r.coordinates]
+    columns += list(r.moments.T)
+    header += [f"reserve_{c}_Nm" for c in r.coordinates]
+    columns += list(so.reserve_torque.T)
+    arm = r.geometry.moment_arm
+    crossed = np.abs(arm).max(axis=0) > 0                                  # (n_muscles, n_coords)
+    for m, name in enumerate(r.muscles):
+        for k, c in enumerate(r.coordinates):
+            if crossed[m, k]:
+                header.append(f"moment_arm_{name}_{c}_m")
+                columns.append(arm[:, m, k])
+    if r.emg is not None:
+        for c, ch in enumerate(r.emg.channels):
+            header += [f"emg_{ch.label}_V", f"emg_{ch.label}_normalised"]
+            columns += [r.emg.envelope[:, c], r.emg.normalised[:, c]]
+    signs = ("animuscle's: + flexion and dorsiflexion" if r.route == "c3d" else
+             "the OpenSim model's (OpenSim's knee_angle and its moment are negative in flexion)")
+    emg = ("no EMG channel in the trial" if r.emg is None else
+           f"EMG linear envelopes: band-pass {r.emg.band[0]:g}-{r.emg.band[1]:g} Hz, rectified, "
+           f"low-pass {r.emg.cutoff:g} Hz (V; normalised: / peak over these frames)")
+    comment = "\n".join([
+        f"static optimisation of {Path(r.source).name}, {r.criterion} criterion, {r.tendon} tendon",
+        f"coordinates and signs: {signs}; moment_* = internal joint moment met (N*m), "
+        "reserve_* = what the coordinate's 1 N*m reserve actuator supplied (N*m, same sign)",
+        "measured_<coordinate> = 1 where its moment comes from the measured GRF, 0 where from the "
+        "GRF predicted from the kinematics",
+        "moment_arm_<muscle>_<coordinate>_m = -dL/dq (m per rad): force f >= 0 gives r*f on the coordinate",
+        emg])
+    csv_path = out_dir / f"{stem}_static_optimization.csv"
+    _write_csv(csv_path, comment, header, columns, 9, force, command="muscles")
+    written = [act, frc, csv_path]
+    if plots:
+        for side in ("r", "l"):
+            if side in r.sides:
+                written.append(save_figure(muscle_activation_figure(r, side),
+                                           out_dir / f"{stem}_activation_{side}.png", force=force))
+    return written
+
+
+def muscle_activation_figure(r, side: str) -> Figure:
+    """One leg's activations against the normalised EMG envelopes of the muscles that have
+    one, over that leg's gait cycle (0-100 %, from a foot strike to the next), or over the
+    trial (s) where the leg has no full cycle; one panel per muscle."""
+    from .validation import normalise_cycle
+
+    muscles = [m for m, s in enumerate(r.sides) if s == side]
+    cycle = r.cycles["rl".index(side)]
+    envelope = {}
+    if r.emg is not None:
+        for c, name in enumerate(r.emg_muscles):
+            if name is not None:
+                envelope[name] = (r.emg.channels[c].label, r.emg.normalised[:, c], r.agreement[c])
+    if cycle is not None:
+        x = np.linspace(0, 100, 101)
+
+        def span(y):
+            return normalise_cycle(y[cycle])
+        xlabel = "gait cycle (%)"
+    else:
+        x = r.time
+
+        def span(y):
+            return y
+        xlabel = "time (s)"
+    cols = 3
+    rows = -(-len(muscles) // cols)
+    fig = Figure(figsize=(12, 2.6 * rows + 0.6))
+    axes = np.atleast_1d(fig.subplots(rows, cols, sharex=True, squeeze=False)).ravel()
+    for ax, m in zip(axes, muscles, strict=False):
+        name = r.muscles[m]
+        ax.plot(x, span(r.so.activation[:, m]), color="tab:red", label="activation")
+        title = name
+        if name in envelope:
+            label, env, ta = envelope[name]
+            ax.plot(x, span(env), color="k", ls="--", label=f"EMG {label} (normalised)")
+            if ta is not None and np.isfinite(ta.r):
+                title += f": r {ta.r:.2f}, lag {ta.lag_ms:.0f} ms"
+        ax.set_title(title, fontsize=9)
+        ax.set_ylim(-0.05, 1.05)
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=6)
+    for ax in axes[len(muscles):]:
+        ax.set_visible(False)
+    for ax in axes[-cols:]:
+        ax.set_xlabel(xlabel)
+    leg = "right" if side == "r" else "left"
+    fig.suptitle(f"{Path(r.source).name}: {leg} leg, static optimisation ({r.criterion}, "
+                 f"{r.tendon} tendon)" + ("" if cycle is not None else ", no full gait cycle"))
+    fig.tight_layout()
+    return fig
+
+
+def muscle_analysis_summary(r, *, ms_per_frame: float | None = None,
+                            outputs=()) -> dict:
+    """The ``--json`` object of ``animuscle muscles`` (strict JSON: None for undefined numbers).
+
+    ``muscles`` names, ``criterion``, ``tendon``, ``frames``, ``coordinates``;
+    ``peak_activation`` per muscle; ``reserve_max_nm`` per coordinate (largest |reserve|,
+    N·m); ``frames_needing_reserve`` (a reserve above 1 N·m); ``emg`` per muscle with a
+    channel: ``channel``, ``r`` (Pearson at zero lag) and ``lag_ms`` (over the leg's gait
+    cycle, or the trial); ``kkt_worst`` (the largest KKT residual over frames);
+    ``compliant_change`` (compliant tendon: the last round's largest activation change);
+    ``ms_per_frame`` (wall time of the analysis, files read to answer, per frame); ``outputs``.
+    """
+    so = r.so
+    emg = {}
+    for c, name in enumerate(r.emg_muscles):
+        if name is not None and r.agreement[c] is not None:
+            ta = r.agreement[c]
+            emg[name] = {"channel": r.emg.channels[c].label, "r": _number(ta.r),
+                         "lag_ms": _number(ta.lag_ms)}
+    return {
+        "source": r.source, "route": r.route, "muscles": list(r.muscles), "criterion": r.criterion,
+        "tendon": r.tendon, "frames": r.n_frames, "coordinates": list(r.coordinates),
+        "peak_activation": {m: _number(v) for m, v in zip(r.muscles, so.activation.max(axis=0),
+                                                          strict=True)},
+        "reserve_max_nm": {c: _number(v) for c, v in zip(r.coordinates,
+                                                         np.abs(so.reserve_torque).max(axis=0),
+                                                         strict=True)},
+        "frames_needing_reserve": int(so.needs_reserve.sum()),
+        "emg": emg,
+        "kkt_worst": _number(so.kkt.worst.max()),
+        "compliant_change": _number(r.compliant_change) if r.tendon == "compliant" else None,
+        "ms_per_frame": None if ms_per_frame is None else _number(ms_per_frame),
+        "outputs": [str(p) for p in outputs],
+    }
