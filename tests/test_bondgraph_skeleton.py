@@ -1,0 +1,112 @@
+"""The 7-segment skeleton as a bond-graph inertia field, against Pinocchio and conservation of energy."""
+
+import numpy as np
+import pinocchio as pin
+import pytest
+from models import random_model
+from scipy.integrate import solve_ivp
+from test_pinocchio import pinocchio_model
+
+from animuscle.bondgraph import INPUT, BondGraph, DifferentialCausalityError, Se, Sf
+from animuscle.bondgraph.skeleton import SkeletonField, skeleton_equations, skeleton_graph, skeleton_state
+from animuscle.errors import ModelError
+from animuscle.skeleton import COORDINATES
+
+
+def _driven(model):
+    """The skeleton with an input effort source on every coordinate (τ_k into port k)."""
+    g = BondGraph("driven")
+    g.add_module("skeleton", skeleton_graph(model))
+    for c in COORDINATES:
+        g.add(Se(f"tau_{c}", INPUT))
+        g.connect(f"tau_{c}", f"skeleton.{c}")
+    return skeleton_equations(g)
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_state_derivative_matches_pinocchio_aba(seed):
+    """q̇ = M⁻¹p and ṗ = M a + Ṁ v with a = ABA(q, v, τ), Ṁ = C + Cᵀ from Pinocchio's Coriolis matrix."""
+    rng = np.random.default_rng(seed)
+    model = random_model(rng)
+    eq = _driven(model)
+    pm, _ = pinocchio_model(model)
+    data = pm.createData()
+    iq = [eq.state_index(f"skeleton.q_{c}") for c in COORDINATES]
+    ip = [eq.state_index(f"skeleton.p_{c}") for c in COORDINATES]
+    for _ in range(10):
+        q, v, tau = rng.normal(0, 1, 9), rng.normal(0, 3, 9), rng.normal(0, 200, 9)
+        x = skeleton_state(eq, model, q, v)
+        xd = eq.rhs(0.0, x, tau)
+        a = pin.aba(pm, data, q, v, tau)
+        mass = pin.crba(pm, data, q)
+        mass = np.triu(mass) + np.triu(mass, 1).T
+        coriolis = pin.computeCoriolisMatrix(pm, data, q, v)
+        pdot = mass @ a + (coriolis + coriolis.T) @ v
+        np.testing.assert_allclose(x[ip], mass @ v, rtol=0, atol=1e-9 * np.abs(mass @ v).max())
+        np.testing.assert_allclose(xd[iq], v, rtol=0, atol=1e-9 * np.abs(v).max())
+        np.testing.assert_allclose(xd[ip], pdot, rtol=0, atol=1e-9 * np.abs(pdot).max())
+        # and the accelerations themselves: q̈ = M⁻¹(ṗ − Ṁ q̇)
+        qdd = np.linalg.solve(mass, xd[ip] - (coriolis + coriolis.T) @ xd[iq])
+        np.testing.assert_allclose(qdd, a, rtol=0, atol=1e-9 * np.abs(a).max())
+
+
+def test_batched_evaluation_equals_single():
+    rng = np.random.default_rng(7)
+    model = random_model(rng)
+    eq = _driven(model)
+    xs = np.stack([skeleton_state(eq, model, rng.normal(0, 1, 9), rng.normal(0, 2, 9))
+                   for _ in range(5)], 1)
+    u = rng.normal(0, 50, (9, 5))
+    batch = eq.rhs(0.0, xs, u)
+    for k in range(5):
+        np.testing.assert_allclose(batch[:, k], eq.rhs(0.0, xs[:, k], u[:, k]), rtol=1e-13, atol=1e-10)
+
+
+def test_unforced_energy_is_conserved_over_two_seconds():
+    """H = T + V of the free, undamped skeleton (no contact, no actuators) stays constant."""
+    rng = np.random.default_rng(3)
+    model = random_model(rng)
+    g = BondGraph("free")
+    g.add_module("skeleton", skeleton_graph(model))
+    eq = skeleton_equations(g)
+    field = SkeletonField(model)
+    q0, v0 = rng.normal(0, 0.5, 9), rng.normal(0, 1.0, 9)
+    x0 = skeleton_state(eq, model, q0, v0)
+    sol = solve_ivp(lambda t, x: eq.rhs(t, x), (0.0, 2.0), x0, method="DOP853", rtol=1e-12,
+                    atol=1e-12, t_eval=np.linspace(0, 2, 201), vectorized=True)
+    assert sol.success
+    iq = [eq.state_index(f"skeleton.q_{c}") for c in COORDINATES]
+    ip = [eq.state_index(f"skeleton.p_{c}") for c in COORDINATES]
+    q, p = sol.y[iq].T, sol.y[ip].T
+    qd = field.velocities(q, p)
+    kinetic = field.kinetic_energy(q, qd)
+    # T from the segment velocities equals ½ pᵀ q̇ (an independent check of the field's M)
+    np.testing.assert_allclose(kinetic, 0.5 * np.einsum("ni,ni->n", p, qd), rtol=1e-10)
+    energy = kinetic + field.potential_energy(q)
+    scale = kinetic.max()  # the largest energy exchanged (the free fall turns V into T)
+    drift = np.abs(energy - energy[0]).max() / scale
+    print(f"energy drift {drift:.2e} of max T")
+    assert drift <= 1e-8, drift
+    assert kinetic[-1] > 5 * kinetic[0]  # it really fell: energy moved from V to T
+
+
+def test_imposed_velocity_is_a_clear_causality_error():
+    g = BondGraph("prescribed")
+    g.add_module("skeleton", skeleton_graph(random_model(np.random.default_rng(0))))
+    g.add(Sf("knee_drive", 0.0))
+    g.connect("knee_drive", "skeleton.knee_flexion_l")
+    with pytest.raises(DifferentialCausalityError, match=r"knee_flexion_l.*stiff spring"):
+        skeleton_equations(g)
+
+
+def test_moving_joints_are_refused():
+    from animuscle.muscles.functions import Constant
+    from animuscle.skeleton import SagittalModel
+    from animuscle.skeleton.model import MovingJoint
+    base = random_model(np.random.default_rng(1))
+    moving = MovingJoint("shank_r", "knee_flexion_r", base.joint[2], np.array([[1.0, 0.0]]),
+                         (Constant(0.0),))
+    model = SagittalModel(base.mass, base.inertia, base.com, base.joint, base.length, base.heel,
+                          base.toe, moving_joints=(moving,))
+    with pytest.raises(ModelError, match="shank_r"):
+        skeleton_graph(model)
