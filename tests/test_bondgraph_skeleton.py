@@ -110,3 +110,57 @@ def test_moving_joints_are_refused():
                           base.toe, moving_joints=(moving,))
     with pytest.raises(ModelError, match="shank_r"):
         skeleton_graph(model)
+
+
+# ----------------------------------------------------------------------------- muscles
+
+def _body():
+    from animuscle.demo.gait import demo_model
+    from animuscle.muscles import default_muscle_set
+    model = demo_model(70.0, 1.75)
+    return model, default_muscle_set(model)
+
+
+def test_muscles_apply_the_moment_arm_times_the_force_of_muscle_force():
+    """With activations held, the generalised forces the MTFs deliver to the skeleton equal
+    Σ_m r_mj F_m, r from path_geometry and F from muscle_set_force (compliant tendon, at the
+    fibre-tendon equilibrium that muscle_force solves), and the fibres then stand still."""
+    from animuscle.bondgraph import Effort
+    from animuscle.bondgraph.musculoskeletal import muscle_state, musculoskeletal_graph
+    from animuscle.muscles import muscle_set_force, path_geometry, sagittal_body_kinematics
+
+    model, muscles = _body()
+    g = musculoskeletal_graph(model, muscles)
+    arms = [(m, COORDINATES.index(c), f"{name}@{c}")
+            for m, (name, cs) in enumerate(zip(muscles.names, g.crossed, strict=True)) for c in cs]
+    eq = skeleton_equations(g, {label: Effort(label, 0) for _, _, label in arms})
+    assert eq.input_names == tuple(f"{n}.activation" for n in muscles.names)
+    rng = np.random.default_rng(11)
+    for _ in range(4):
+        q = np.zeros(9)
+        q[2] = rng.uniform(-0.1, 0.1)
+        q[3:] = rng.uniform([-0.3, 0.0, -0.3] * 2, [0.6, 1.0, 0.3] * 2)
+        a = rng.uniform(0.05, 1.0, muscles.n_muscles)
+        geo = path_geometry(muscles, sagittal_body_kinematics(model, q[None]), np.zeros((1, 9)))
+        force = muscle_set_force(muscles, geo, activation=a[None], tendon="compliant")
+        x = skeleton_state(eq, model, q, np.zeros(9))
+        along = force.fibre_length[0] * np.cos(force.pennation[0])
+        x = muscle_state(eq, muscles, along, force.tendon_length[0], x=x)
+        y = eq.outputs(0.0, x, a)
+        generalised = np.zeros(9)
+        for (_, j, _), e0 in zip(arms, y, strict=True):
+            generalised[j] -= e0           # an MTF's port-0 effort loads its junction
+        expected = geo.moment_arm[0].T @ force.force[0]
+        scale = np.abs(expected).max()
+        np.testing.assert_allclose(generalised, expected, rtol=0, atol=1e-9 * scale)
+        assert np.count_nonzero(np.abs(expected) > 1e-6 * scale) == 6   # every joint, no pelvis
+        xd = eq.rhs(0.0, x, a)
+        fibre_rate = np.array([xd[eq.state_index(f"{n}.PE")] for n in muscles.names])
+        np.testing.assert_allclose(fibre_rate, 0.0, atol=1e-6)   # m/s: f_V(0) = 1 balances
+
+
+def test_a_muscle_set_without_muscles_is_refused():
+    from animuscle.bondgraph.musculoskeletal import musculoskeletal_graph
+    model, _ = _body()
+    with pytest.raises(ModelError, match="MuscleSet"):
+        musculoskeletal_graph(model, None)
