@@ -164,3 +164,68 @@ def test_a_muscle_set_without_muscles_is_refused():
     model, _ = _body()
     with pytest.raises(ModelError, match="MuscleSet"):
         musculoskeletal_graph(model, None)
+
+
+# ----------------------------------------------------------------------------- contact
+
+def _rigid_foot(mass, inertia, heel, toe, params):
+    """A planar rigid foot (x, y, θ; centre of mass at the origin) with gravity and two contact
+    points, built from engine elements only: the contact modules are the code under test."""
+    from animuscle.bondgraph import MTF, C, I, One
+    from animuscle.bondgraph.contact import contact_point
+    g = BondGraph("foot")
+    for name, inert in (("x", mass), ("y", mass), ("th", inertia)):
+        g.add(One(name), I(f"p_{name}", inert), C(f"q_{name}", law=lambda q, view, t: 0.0 * q))
+        g.connect(name, f"p_{name}")
+        g.connect(name, f"q_{name}")
+    g.add(Se("weight", -mass * 9.81))
+    g.connect("weight", "y")
+
+    def arm(local, d):
+        def modulus(view, t):
+            th = view.state("q_th")
+            rx = np.cos(th) * local[0] - np.sin(th) * local[1]
+            ry = np.sin(th) * local[0] + np.cos(th) * local[1]
+            return -ry if d == 0 else rx         # ∂x_c/∂θ = z × R r
+        return modulus
+
+    for point, local in (("heel", heel), ("toe", toe)):
+        g.add_module(point, contact_point(params, point))
+        for d, port in ((0, "tangential"), (1, "normal")):
+            g.add(MTF(f"{point}_{d}@{'xy'[d]}", lambda view, t: 1.0),
+                  MTF(f"{point}_{d}@th", arm(local, d)))
+            g.connect("xy"[d], f"{point}_{d}@{'xy'[d]}")
+            g.connect(f"{point}_{d}@{'xy'[d]}", f"{point}.{port}")
+            g.connect("th", f"{point}_{d}@th")
+            g.connect(f"{point}_{d}@th", f"{point}.{port}")
+    return g
+
+
+def test_a_dropped_rigid_foot_settles_at_the_static_deflection_and_friction_stays_within_mu_n():
+    from animuscle.bondgraph import simulate
+    from animuscle.bondgraph.contact import ContactParameters, contact_force
+    from animuscle.bondgraph.equations import StateEquations
+    params = ContactParameters()
+    mass, inertia = 1.2, 0.004
+    heel, toe = np.array([-0.08, -0.04]), np.array([0.08, -0.04])   # COM midway: equal shares
+    g = _rigid_foot(mass, inertia, heel, toe, params)
+    outputs = {f"{p}_{a}": (lambda view, t, p=p, a=a: contact_force(view, p)[a])
+               for p in ("heel", "toe") for a in (0, 1)}
+    eq = StateEquations(g, outputs)
+    drop = 0.05   # m above the floor, sliding forward at 0.6 m/s and turning
+    x0 = eq.state_vector({"q_y": drop + 0.04, "p_x": mass * 0.6, "p_th": inertia * 2.0,
+                          "heel.spring": drop, "toe.spring": drop})
+    sim = simulate(eq, x0, (0.0, 3.0), method="LSODA", rtol=1e-8, atol=1e-10,
+                   t_eval=np.linspace(0, 3, 3001))
+    static = mass * 9.81 / (2 * params.stiffness)
+    np.testing.assert_allclose(sim.state("heel.spring")[-1], -static, rtol=1e-4)
+    np.testing.assert_allclose(sim.state("toe.spring")[-1], -static, rtol=1e-4)
+    normal = np.stack([sim.output("heel_1"), sim.output("toe_1")])
+    tangential = np.stack([sim.output("heel_0"), sim.output("toe_0")])
+    assert normal.min() >= 0.0                           # never pulls
+    assert normal.max() > 2 * mass * 9.81               # it really landed (impact)
+    assert np.all(np.abs(tangential) <= params.friction * normal + 1e-12)
+    loaded = normal > 1.0
+    assert (np.abs(tangential[loaded]) / (params.friction * normal[loaded])).max() > 0.9  # it slid
+    assert abs(sim.state("p_x")[-1] / mass) < 1e-3     # friction stopped the sliding
+    np.testing.assert_allclose(normal[:, -1].sum(), mass * 9.81, rtol=1e-4)
