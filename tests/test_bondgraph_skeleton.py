@@ -229,3 +229,47 @@ def test_a_dropped_rigid_foot_settles_at_the_static_deflection_and_friction_stay
     assert (np.abs(tangential[loaded]) / (params.friction * normal[loaded])).max() > 0.9  # it slid
     assert abs(sim.state("p_x")[-1] / mass) < 1e-3     # friction stopped the sliding
     np.testing.assert_allclose(normal[:, -1].sum(), mass * 9.81, rtol=1e-4)
+
+
+def test_feet_on_the_skeleton_apply_the_transposed_jacobian_of_the_contact_forces():
+    """ṗ(with feet) − ṗ(without) = Σ_c J_cᵀ F_c, J_c by central differences of the heel and toe
+    positions (animuscle.skeleton.contact.foot_points) and F_c from the contact law in closed form."""
+    from animuscle.bondgraph.contact import ContactParameters, attach_feet, contact_state
+    from animuscle.skeleton import segment_kinematics
+    from animuscle.skeleton.contact import foot_points
+
+    model, _ = _body()
+    params = ContactParameters()
+    bare = BondGraph("bare")
+    bare.add_module("skeleton", skeleton_graph(model))
+    feet = BondGraph("feet")
+    feet.add_module("skeleton", skeleton_graph(model))
+    attach_feet(feet, model, params)
+    eq0, eq1 = skeleton_equations(bare), skeleton_equations(feet)
+
+    def points(q):
+        heel, toe = foot_points(model, segment_kinematics(model, q[None]))
+        return np.stack([heel[0, 0], toe[0, 0], heel[0, 1], toe[0, 1]])     # (4, 2)
+
+    rng = np.random.default_rng(5)
+    for _ in range(3):
+        q = np.zeros(9)
+        q[3:] = rng.uniform(-0.2, 0.2, 6)
+        q[1] = 0.9
+        q[1] -= points(q)[:, 1].min() + 0.004        # the lowest point 4 mm into the floor
+        qd = rng.normal(0, 0.3, 9)
+        jac = np.stack([(points(q + 1e-6 * e) - points(q - 1e-6 * e)) / 2e-6 for e in np.eye(9)], -1)
+        y, v = points(q)[:, 1], jac @ qd                                   # (4,), (4, 2)
+        depth = np.maximum(-y, 0.0)
+        normal = params.stiffness * depth * (1 - np.minimum(params.damping * v[:, 1], 1.0))
+        friction = -params.friction * normal * np.tanh(v[:, 0] / params.sliding_velocity)
+        expected = np.einsum("cdk,cd->k", jac, np.stack([friction, normal], -1))
+        assert np.count_nonzero(depth) >= 1
+        x0 = skeleton_state(eq0, model, q, qd)
+        x1 = contact_state(eq1, model, q, x=skeleton_state(eq1, model, q, qd))
+        ip0 = [eq0.state_index(f"skeleton.p_{c}") for c in COORDINATES]
+        ip1 = [eq1.state_index(f"skeleton.p_{c}") for c in COORDINATES]
+        got = eq1.rhs(0.0, x1)[ip1] - eq0.rhs(0.0, x0)[ip0]
+        np.testing.assert_allclose(got, expected, rtol=0, atol=1e-6 * np.abs(expected).max())
+        springs = [eq1.state_index(f"{p}.spring") for p in ("heel_r", "toe_r", "heel_l", "toe_l")]
+        np.testing.assert_allclose(eq1.rhs(0.0, x1)[springs], v[:, 1], rtol=0, atol=1e-8)
