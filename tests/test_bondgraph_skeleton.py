@@ -134,7 +134,7 @@ def test_muscles_apply_the_moment_arm_times_the_force_of_muscle_force():
     arms = [(m, COORDINATES.index(c), f"{name}@{c}")
             for m, (name, cs) in enumerate(zip(muscles.names, g.crossed, strict=True)) for c in cs]
     eq = skeleton_equations(g, {label: Effort(label, 0) for _, _, label in arms})
-    assert eq.input_names == tuple(f"{n}.activation" for n in muscles.names)
+    assert eq.input_names == tuple(f"{n}_activation" for n in muscles.names)
     rng = np.random.default_rng(11)
     for _ in range(4):
         q = np.zeros(9)
@@ -155,7 +155,7 @@ def test_muscles_apply_the_moment_arm_times_the_force_of_muscle_force():
         np.testing.assert_allclose(generalised, expected, rtol=0, atol=1e-9 * scale)
         assert np.count_nonzero(np.abs(expected) > 1e-6 * scale) == 6   # every joint, no pelvis
         xd = eq.rhs(0.0, x, a)
-        fibre_rate = np.array([xd[eq.state_index(f"{n}.PE")] for n in muscles.names])
+        fibre_rate = np.array([xd[eq.state_index(f"{n}_PE")] for n in muscles.names])
         np.testing.assert_allclose(fibre_rate, 0.0, atol=1e-6)   # m/s: f_V(0) = 1 balances
 
 
