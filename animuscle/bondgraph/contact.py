@@ -35,7 +35,7 @@ Points: ``heel_r``, ``toe_r``, ``heel_l``, ``toe_l``.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -124,13 +124,18 @@ def _points_signal(model: SagittalModel, skeleton: str):
 
 
 def attach_feet(graph: BondGraph, model: SagittalModel, params: ContactParameters = ContactParameters(),
-                skeleton: str = "skeleton") -> None:
+                skeleton: str = "skeleton", floors=None) -> None:
     """Add the four contact points (modules named as :data:`CONTACT_POINTS`) and their Jacobian MTFs
-    ``MTF:<point>_<x|y>@<coordinate>`` to ``graph``, which holds the skeleton module ``skeleton``."""
+    ``MTF:<point>_<x|y>@<coordinate>`` to ``graph``, which holds the skeleton module ``skeleton``.
+    ``floors`` (4,) m: each point's own floor height (e.g. where a marker-built model's heel and toe
+    points sit when the foot is flat), in place of ``params.floor``."""
     graph.add(Signal("contact_points", _points_signal(model, skeleton)))
     moves = sagittal_body_kinematics(model, np.zeros((1, len(COORDINATES)))).moves
+    floors = np.full(len(CONTACT_POINTS), params.floor) if floors is None else np.asarray(floors, float)
+    if floors.shape != (len(CONTACT_POINTS),) or not np.all(np.isfinite(floors)):
+        raise ModelError(f"attach_feet: floors must be 4 finite heights {CONTACT_POINTS}, got {floors}")
     for p, point in enumerate(CONTACT_POINTS):
-        graph.add_module(point, contact_point(params, point))
+        graph.add_module(point, contact_point(replace(params, floor=float(floors[p])), point))
         body = _FOOT_BODY[point[-1]]
         for d, port in ((0, "tangential"), (1, "normal")):
             for j, c in enumerate(COORDINATES):

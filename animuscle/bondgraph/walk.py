@@ -1,0 +1,244 @@
+"""A recorded walk run forward through the musculoskeletal bond graph (issue 17, part 4; DESIGN 4.5).
+
+The graph: the skeleton's inertia field, the default muscle set through their moment-arm MTFs with
+activation dynamics (:mod:`animuscle.bondgraph.musculoskeletal`), heel and toe contact on both feet
+(:mod:`animuscle.bondgraph.contact`), and a tracking controller: one effort source per coordinate,
+
+    τ_c,k = K_p,k (q_ref,k(t) − q_k) + K_d,k (q̇_ref,k(t) − q̇_k)      (N or N·m),
+
+K_p,k = I_k ω², K_d,k = 2 ζ I_k ω with I_k the diagonal of M(q) at the first frame (kg, kg·m²), a
+natural frequency ω (rad/s) and damping ratio ζ. On the pelvis (x, y, pitch) it is the residual
+actuator OpenSim's RRA/CMC users know; on the six joints it helps what the muscles cannot hold.
+
+Drive: the excitations u(t) = the static-optimisation activations of the recording (the
+inverse-dynamics joint moments with the kinematics-predicted ground reactions, ``top_down``;
+p = 2 activation criterion with OpenSim's minimum activation 0.01; rigid tendon, passive forces
+included), linearly interpolated between frames.
+
+Floors: each contact point's floor is its own lowest height over the trial plus the static
+deflection under half the body weight, mg/(2k), so that a flat foot at its lowest recorded pose
+carries the body weight on its two points (the model's heel and toe points are marker
+built and do not sit at one height when the foot is flat).
+
+Integration: ``solve_ivp`` Radau (the contact springs and tendons are stiff), the Jacobian by
+finite differences over vectorised evaluations.
+"""
+
+from __future__ import annotations
+
+import time as _time
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.integrate import solve_ivp
+from scipy.interpolate import CubicSpline
+
+from ..errors import ModelError
+from ..muscles import (
+    default_muscle_set,
+    muscle_set_force,
+    path_geometry,
+    sagittal_body_kinematics,
+    static_optimization,
+)
+from ..skeleton import segment_kinematics
+from ..skeleton.contact import foot_points
+from ..skeleton.model import COORDINATES
+from .contact import CONTACT_POINTS, ContactParameters, attach_feet, contact_force, contact_state
+from .elements import Se
+from .musculoskeletal import muscle_state, musculoskeletal_graph
+from .skeleton import SkeletonField, skeleton_equations, skeleton_state
+
+__all__ = ["WalkSimulation", "simulate_walk"]
+
+
+@dataclass(frozen=True)
+class WalkSimulation:
+    """A simulated walk against its recording, on the recording's frames ``t`` (n,) s.
+
+    ``q``, ``q_recorded`` (n, 9); ``controller`` (n, 9) τ_c (N, N·m); ``muscle_moment`` (n, 9)
+    Σ r F of the muscles (N·m); ``id_moment`` (n, 9) the recording's inverse dynamics;
+    ``grf`` (n, 2, 2) N spring force per foot [frame, side (r, l), (AP, vertical)];
+    ``grf_measured`` (n, 2, 2) N the plates' per foot; ``on_plate`` (n, 2) bool; ``excitation``
+    (n, n_muscles); ``wall_time`` s of the integration; ``n_evaluations`` of the state equations.
+    """
+
+    t: np.ndarray
+    q: np.ndarray
+    q_recorded: np.ndarray
+    controller: np.ndarray
+    muscle_moment: np.ndarray
+    id_moment: np.ndarray
+    grf: np.ndarray
+    grf_measured: np.ndarray
+    on_plate: np.ndarray
+    excitation: np.ndarray
+    body_weight: float
+    wall_time: float
+    n_evaluations: int
+    message: str
+
+    def metrics(self) -> dict:
+        """Tracking, controller share, residuals and GRF agreement (stated in the keys)."""
+        err = self.q - self.q_recorded
+        rms = np.sqrt(np.mean(err ** 2, axis=0))
+        joints = slice(3, 9)
+        ctl_rms = np.sqrt(np.mean(self.controller[:, joints] ** 2, axis=0))
+        tot_rms = np.sqrt(np.mean((self.controller[:, joints] + self.muscle_moment[:, joints]) ** 2, 0))
+        out = {
+            "duration_s": float(self.t[-1] - self.t[0]),
+            "joint_angle_rms_deg": dict(zip(COORDINATES[3:], np.degrees(rms[joints]).round(3).tolist(),
+                                            strict=True)),
+            "pelvis_rms_cm": (100 * rms[:2]).round(3).tolist(),
+            "pelvis_pitch_rms_deg": float(np.degrees(rms[2])),
+            "controller_share_of_joint_moment_rms": dict(zip(
+                COORDINATES[3:], (ctl_rms / np.maximum(tot_rms, 1e-9)).round(4).tolist(), strict=True)),
+            "controller_share_overall": float(np.sqrt(np.sum(ctl_rms ** 2) / np.sum(tot_rms ** 2))),
+            "pelvis_residual_force_rms_bw": (np.sqrt(np.mean(self.controller[:, :2] ** 2, 0))
+                                             / self.body_weight).round(4).tolist(),
+            "pelvis_residual_force_max_bw": (np.abs(self.controller[:, :2]).max(0)
+                                             / self.body_weight).round(4).tolist(),
+            "realtime_ratio": float((self.t[-1] - self.t[0]) / self.wall_time),
+            "n_evaluations": self.n_evaluations,
+        }
+        grf = {}
+        for k, side in enumerate(("r", "l")):
+            on = self.on_plate[:, k] & (self.grf_measured[:, k, 1] > 20.0)
+            if on.sum() < 5:
+                grf[side] = None
+                continue
+            sim, rec = self.grf[on, k], self.grf_measured[on, k]
+            grf[side] = {axis: {"r": float(np.corrcoef(sim[:, j], rec[:, j])[0, 1]),
+                                "rmse_bw": float(np.sqrt(np.mean((sim[:, j] - rec[:, j]) ** 2))
+                                                 / self.body_weight)}
+                         for axis, j in (("ap", 0), ("vertical", 1))}
+            grf[side]["frames"] = int(on.sum())
+        out["grf"] = grf
+        return out
+
+
+def _controller(k: int, gains, reference):
+    kp, kd = gains
+
+    def effort(view, t):
+        qr, qdr = reference(t)
+        q = view.state(f"skeleton.q_{COORDINATES[k]}")
+        qd = view.signal("skeleton.field")[0][k]
+        return kp[k] * (qr[k] - q) + kd[k] * (qdr[k] - qd)
+    return effort
+
+
+def simulate_walk(analysis, *, start: int | None = None, stop: int | None = None,
+                  frequency_hz: float = 4.0, damping_ratio: float = 1.0,
+                  contact: ContactParameters | None = None, rtol: float = 1e-4,
+                  atol: float = 1e-6, max_step: float = 0.01, progress=None) -> WalkSimulation:
+    """Run the recording of ``analysis`` (a :class:`~animuscle.analysis.TrialAnalysis`) forward
+    from frame ``start`` to ``stop`` (default: the whole trial); module docstring."""
+    a = analysis
+    contact = ContactParameters() if contact is None else contact
+    model, kin = a.model, a.kin
+    n = kin.q.shape[0]
+    start = 0 if start is None else int(start)
+    stop = n if stop is None else int(stop)
+    if not 0 <= start < stop - 2 <= n:
+        raise ModelError(f"{a.path}: frames [{start}, {stop}) are not a span of the trial's {n} frames")
+    sl = slice(start, stop)
+    t_rec = kin.time[sl]
+    q_rec, qd_rec = kin.q[sl], kin.qd[sl]
+    muscles = default_muscle_set(model)
+    geo = path_geometry(muscles, sagittal_body_kinematics(model, q_rec), qd_rec)
+    rigid = muscle_set_force(muscles, geo)
+    tau = a.top_down[sl]
+    so = static_optimization(geo.moment_arm[:, :, 3:], tau[:, 3:], rigid.active_force_per_activation,
+                             rigid.passive_force, min_activation=0.01)
+    excitation = np.clip(so.activation, 0.0, 1.0)
+
+    q_spline = CubicSpline(t_rec, q_rec, axis=0)
+    qd_spline = q_spline.derivative()
+
+    def reference(t):
+        t = np.clip(t, t_rec[0], t_rec[-1])
+        return q_spline(t).T, qd_spline(t).T
+
+    field = SkeletonField(model)
+    inertia = np.diag(field.mass_matrix(q_rec[:1])[0])
+    w = 2 * np.pi * frequency_hz
+    gains = (inertia * w * w, 2 * damping_ratio * inertia * w)
+
+    g = musculoskeletal_graph(model, muscles, activation_dynamics=True)
+    heel, toe = foot_points(model, segment_kinematics(model, kin.q))
+    lowest = np.array([heel[:, 0, 1].min(), toe[:, 0, 1].min(), heel[:, 1, 1].min(), toe[:, 1, 1].min()])
+    floors = lowest + a.mass * model.gravity / (2 * contact.stiffness)
+    attach_feet(g, model, contact, floors=floors)
+    for k, c in enumerate(COORDINATES):
+        g.add(Se(f"control_{c}", _controller(k, gains, reference)))
+        g.connect(f"control_{c}", f"skeleton.{c}")
+    outputs = {f"control_{c}": (lambda view, t, c=c: view.effort(f"control_{c}")) for c in COORDINATES}
+    for p in CONTACT_POINTS:
+        outputs[f"{p}_x"] = lambda view, t, p=p: contact_force(view, p)[0]
+        outputs[f"{p}_y"] = lambda view, t, p=p: contact_force(view, p)[1]
+    for name, coords in zip(muscles.names, g.crossed, strict=True):
+        for c in coords:
+            outputs[f"{name}@{c}"] = lambda view, t, name=name, c=c: -view.effort(f"{name}@{c}", 0)
+    eq = skeleton_equations(g, outputs)
+
+    a0 = excitation[0]
+    force0 = muscle_set_force(muscles, path_geometry(muscles, sagittal_body_kinematics(model, q_rec[:1]),
+                                                     qd_rec[:1]), activation=a0[None], tendon="compliant")
+    x0 = skeleton_state(eq, model, q_rec[0], qd_rec[0])
+    x0 = muscle_state(eq, muscles, force0.fibre_length[0] * np.cos(force0.pennation[0]),
+                      force0.tendon_length[0], x=x0)
+    for m, name in enumerate(muscles.names):
+        x0[eq.state_index(f"{name}_activation")] = a0[m]
+    x0 = contact_state(eq, model, q_rec[0], x=x0)
+
+    u_spline = [np.interp]  # linear in time between frames
+
+    def u_of(t):
+        return np.array([u_spline[0](t, t_rec, excitation[:, m]) for m in range(muscles.n_muscles)])
+
+    calls = [0]
+    last = [_time.perf_counter()]
+
+    def fun(t, x):
+        calls[0] += 1 if x.ndim == 1 else x.shape[1]
+        u = u_of(t)
+        if x.ndim == 2:
+            u = np.repeat(u[:, None], x.shape[1], axis=1)
+        xd = eq.rhs(t, x, u)
+        if not np.all(np.isfinite(xd)):
+            bad = int(np.flatnonzero(~np.all(np.isfinite(np.atleast_2d(xd.T).T), axis=-1))[0])
+            raise ModelError(f"{a.path}: the simulation diverged at t = {t:.4f} s "
+                             f"(state {eq.state_names[bad]} has a non-finite rate)")
+        if progress is not None and _time.perf_counter() - last[0] > 5.0:
+            last[0] = _time.perf_counter()
+            progress(t)
+        return xd
+
+    tic = _time.perf_counter()
+    sol = solve_ivp(fun, (t_rec[0], t_rec[-1]), x0, method="Radau", t_eval=t_rec, rtol=rtol,
+                    atol=atol, max_step=max_step, vectorized=True)
+    wall = _time.perf_counter() - tic
+    if sol.status != 0:
+        raise ModelError(f"{a.path}: the simulation stopped at t = {sol.t[-1]:.4f} s: {sol.message}")
+    X = sol.y
+    U = np.stack([u_of(ti) for ti in sol.t], axis=1)
+    Y = eq.outputs(sol.t, X, U)
+    names = eq.output_names
+    col = {nm: i for i, nm in enumerate(names)}
+    q = X[[eq.state_index(f"skeleton.q_{c}") for c in COORDINATES]].T
+    controller = Y[[col[f"control_{c}"] for c in COORDINATES]].T
+    muscle_moment = np.zeros_like(controller)
+    for name, coords in zip(muscles.names, g.crossed, strict=True):
+        for c in coords:
+            muscle_moment[:, COORDINATES.index(c)] += Y[col[f"{name}@{c}"]]
+    grf = np.zeros((sol.t.size, 2, 2))
+    for p in CONTACT_POINTS:
+        side = 0 if p.endswith("_r") else 1
+        grf[:, side, 0] += Y[col[f"{p}_x"]]
+        grf[:, side, 1] += Y[col[f"{p}_y"]]
+    return WalkSimulation(t=sol.t, q=q, q_recorded=q_rec, controller=controller,
+                          muscle_moment=muscle_moment, id_moment=tau, grf=grf,
+                          grf_measured=a.plate_force[sl], on_plate=a.on_plate[sl], excitation=excitation,
+                          body_weight=a.mass * model.gravity, wall_time=wall, n_evaluations=calls[0],
+                          message=sol.message)
