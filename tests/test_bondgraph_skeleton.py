@@ -273,3 +273,12 @@ def test_feet_on_the_skeleton_apply_the_transposed_jacobian_of_the_contact_force
         np.testing.assert_allclose(got, expected, rtol=0, atol=1e-6 * np.abs(expected).max())
         springs = [eq1.state_index(f"{p}.spring") for p in ("heel_r", "toe_r", "heel_l", "toe_l")]
         np.testing.assert_allclose(eq1.rhs(0.0, x1)[springs], v[:, 1], rtol=0, atol=1e-8)
+
+
+def test_a_non_finite_state_names_the_time_and_the_coordinate():
+    model = random_model(np.random.default_rng(2))
+    eq = _driven(model)
+    x = skeleton_state(eq, model, np.zeros(9), np.zeros(9))
+    x[eq.state_index("skeleton.p_knee_flexion_r")] = np.nan
+    with pytest.raises(ModelError, match=r"t = 0\.25 s \(p of knee_flexion_r\)"):
+        eq.rhs(0.25, x, np.zeros(9))

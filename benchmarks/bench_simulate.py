@@ -1,0 +1,58 @@
+"""The musculoskeletal bond graph run forward on recorded walks (issue 17): speed and what it shows.
+
+For each trial (default: one Schreiber–Moissenet walk): the analysis (kinematics, model, inverse
+dynamics), then :func:`animuscle.bondgraph.walk.simulate_walk` over the frames ``--start`` to
+``--stop`` (default: the whole trial less 10 frames at each end, where the filtered kinematics
+are least reliable). Prints, per trial, one JSON object: the span simulated, the wall time and
+the real-time ratio (simulated seconds per wall second, one process), joint-angle and pelvis
+RMS against the recording, the controller's share of the joint moments' RMS, the pelvis
+residual forces in body weights, and the spring GRF against the plates per foot (Pearson r and
+RMSE over the frames the foot stands loaded on a plate).
+
+    python benchmarks/bench_simulate.py [TRIAL.c3d ...] [--rtol 1e-3] [--start 10] [--stop -10]
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+os.environ.setdefault("OMP_NUM_THREADS", "1")
+
+import json
+import sys
+import warnings
+from pathlib import Path
+
+DEFAULT_TRIAL = "schreiber_moissenet_2019/2014007/dynamic/2014007_C4_04.c3d"
+
+
+def main(argv=None) -> int:
+    from animuscle.analysis import analyze_trial
+    from animuscle.bondgraph.walk import simulate_walk
+    from animuscle.trial import load_trial
+
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("trials", nargs="*", help="C3D walks (default: one Schreiber-Moissenet trial "
+                        "under $ANIMUSCLE_DATA)")
+    parser.add_argument("--rtol", type=float, default=1e-3)
+    parser.add_argument("--start", type=int, default=10)
+    parser.add_argument("--stop", type=int, default=-10)
+    args = parser.parse_args(argv)
+    trials = args.trials or [str(Path(os.environ.get("ANIMUSCLE_DATA", "data")) / DEFAULT_TRIAL)]
+    # the finite-difference Jacobian meets states that no rate depends on (scipy warns, harmlessly)
+    warnings.simplefilter("ignore", RuntimeWarning)
+    for path in trials:
+        analysis = analyze_trial(load_trial(path))
+        n = analysis.kin.q.shape[0]
+        stop = args.stop if args.stop > 0 else n + args.stop
+        sim = simulate_walk(analysis, start=args.start, stop=stop, rtol=args.rtol,
+                            progress=lambda t: print(f"  t = {t:.3f} s", file=sys.stderr, flush=True))
+        out = {"file": path, "frames": [args.start, stop], "wall_time_s": sim.wall_time, **sim.metrics()}
+        print(json.dumps(out))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
