@@ -6,8 +6,11 @@ activation dynamics (:mod:`animuscle.bondgraph.musculoskeletal`), heel and toe c
 
     τ_c,k = K_p,k (q_ref,k(t) − q_k) + K_d,k (q̇_ref,k(t) − q̇_k)      (N or N·m),
 
-K_p,k = I_k ω², K_d,k = 2 ζ I_k ω with I_k the diagonal of M(q) at the first frame (kg, kg·m²), a
-natural frequency ω (rad/s) and damping ratio ζ. On the pelvis (x, y, pitch) it is the residual
+K_p,k = I_k ω², K_d,k = 2 ζ I_k ω with a natural frequency ω (rad/s) and damping ratio ζ; I_k
+(kg, kg·m²) is the diagonal of M(q) at the first frame for the pelvis and the hips, and the hip's
+for the knees and ankles too (their own diagonal entries, a shank or a foot alone, are what a swing
+leg feels; in stance a knee or an ankle carries the body, and gains that small leave it
+unsteered). On the pelvis (x, y, pitch) it is the residual
 actuator OpenSim's RRA/CMC users know; on the six joints it helps what the muscles cannot hold.
 
 Drive: the excitations u(t) = the static-optimisation activations of the recording (the
@@ -161,7 +164,8 @@ def simulate_walk(analysis, *, start: int | None = None, stop: int | None = None
         return q_spline(t).T, qd_spline(t).T
 
     field = SkeletonField(model)
-    inertia = np.diag(field.mass_matrix(q_rec[:1])[0])
+    inertia = np.diag(field.mass_matrix(q_rec[:1])[0]).copy()
+    inertia[4:6], inertia[7:9] = inertia[3], inertia[6]
     w = 2 * np.pi * frequency_hz
     gains = (inertia * w * w, 2 * damping_ratio * inertia * w)
 
