@@ -18,10 +18,13 @@ inverse-dynamics joint moments with the kinematics-predicted ground reactions, `
 p = 2 activation criterion with OpenSim's minimum activation 0.01; rigid tendon, passive forces
 included), linearly interpolated between frames.
 
-Floors: each contact point's floor is its own lowest height over the trial plus the static
-deflection under half the body weight, mg/(2k), so that a flat foot at its lowest recorded pose
-carries the body weight on its two points (the model's heel and toe points are marker
-built and do not sit at one height when the foot is flat).
+Floors: each contact point has its own floor height (the model's heel and toe points are marker
+built and do not sit at one height when the foot is flat). ``floors="lowest"``: its lowest height
+over the trial plus mg/(2k), so that a flat foot at its lowest recorded pose carries the body weight
+on its two points. ``floors="fitted"`` (default): per foot, the two heights f_h, f_t minimising
+Σ_t (k max(f_h − y_h(t), 0) + k max(f_t − y_t(t), 0) − F_y(t))² over the trial, F_y the vertical
+force the kinematics predict for that foot (``analysis.predicted``: whole-body Newton–Euler shared
+between the feet; not the plates, which stay the independent check), starting from "lowest".
 
 Integration: ``solve_ivp`` Radau (the contact springs and tendons are stiff), the Jacobian by
 finite differences over vectorised evaluations.
@@ -131,10 +134,31 @@ def _controller(k: int, gains, reference):
     return effort
 
 
+def _floors(a, stiffness: float, how: str) -> np.ndarray:
+    """(4,) m floor heights of CONTACT_POINTS (module docstring)."""
+    from scipy.optimize import least_squares
+    if how not in ("lowest", "fitted"):
+        raise ModelError(f"floors must be 'lowest' or 'fitted', got {how!r}")
+    heel, toe = foot_points(a.model, segment_kinematics(a.model, a.kin.q))
+    out = []
+    for side in range(2):
+        y = np.stack([heel[:, side, 1], toe[:, side, 1]], 1)                 # (n, 2)
+        start = y.min(0) + a.mass * a.model.gravity / (2 * stiffness)
+        if how == "fitted":
+            target = a.predicted.force[:, side, 1]
+
+            def residual(f, y=y, target=target):
+                return stiffness * np.maximum(f - y, 0.0).sum(1) - target
+            start = least_squares(residual, start, x_scale=1e-3).x
+        out.extend(start)
+    return np.array(out)
+
+
 def simulate_walk(analysis, *, start: int | None = None, stop: int | None = None,
                   frequency_hz: float = 4.0, damping_ratio: float = 1.0,
                   contact: ContactParameters | None = None, rtol: float = 1e-4,
-                  atol: float = 1e-6, max_step: float = 0.01, progress=None) -> WalkSimulation:
+                  atol: float = 1e-6, max_step: float = 0.01, floors: str = "fitted",
+                  progress=None) -> WalkSimulation:
     """Run the recording of ``analysis`` (a :class:`~animuscle.analysis.TrialAnalysis`) forward
     from frame ``start`` to ``stop`` (default: the whole trial); module docstring."""
     a = analysis
@@ -170,10 +194,8 @@ def simulate_walk(analysis, *, start: int | None = None, stop: int | None = None
     gains = (inertia * w * w, 2 * damping_ratio * inertia * w)
 
     g = musculoskeletal_graph(model, muscles, activation_dynamics=True)
-    heel, toe = foot_points(model, segment_kinematics(model, kin.q))
-    lowest = np.array([heel[:, 0, 1].min(), toe[:, 0, 1].min(), heel[:, 1, 1].min(), toe[:, 1, 1].min()])
-    floors = lowest + a.mass * model.gravity / (2 * contact.stiffness)
-    attach_feet(g, model, contact, floors=floors)
+    floor_heights = _floors(a, contact.stiffness, floors)
+    attach_feet(g, model, contact, floors=floor_heights)
     for k, c in enumerate(COORDINATES):
         g.add(Se(f"control_{c}", _controller(k, gains, reference)))
         g.connect(f"control_{c}", f"skeleton.{c}")
