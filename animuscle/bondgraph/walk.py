@@ -155,7 +155,7 @@ def _floors(a, stiffness: float, how: str) -> np.ndarray:
 
 
 def simulate_walk(analysis, *, start: int | None = None, stop: int | None = None,
-                  frequency_hz: float = 4.0, damping_ratio: float = 1.0,
+                  frequency_hz: float = 2.0, damping_ratio: float = 1.0,
                   contact: ContactParameters | None = None, rtol: float = 1e-4,
                   atol: float = 1e-6, max_step: float = 0.01, floors: str = "fitted",
                   progress=None) -> WalkSimulation:
