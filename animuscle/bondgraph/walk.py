@@ -160,7 +160,14 @@ def simulate_walk(analysis, *, start: int | None = None, stop: int | None = None
                   atol: float = 1e-6, max_step: float = 0.01, floors: str = "fitted",
                   progress=None) -> WalkSimulation:
     """Run the recording of ``analysis`` (a :class:`~animuscle.analysis.TrialAnalysis`) forward
-    from frame ``start`` to ``stop`` (default: the whole trial); module docstring."""
+    from frame ``start`` to ``stop`` (default: the whole trial); module docstring.
+
+    ``frequency_hz``, ``damping_ratio``: the tracking controller's ω/2π and ζ; ``contact``: the
+    contact law (default :class:`ContactParameters`); ``floors``: "fitted" or "lowest";
+    ``rtol``, ``atol``, ``max_step``: Radau's; ``progress(t)``: called every 5 s of wall time.
+    Raises :class:`ModelError` naming the file, the time and the state where the simulation
+    diverged or the solver stopped.
+    """
     a = analysis
     contact = ContactParameters() if contact is None else contact
     model, kin = a.model, a.kin
@@ -218,10 +225,8 @@ def simulate_walk(analysis, *, start: int | None = None, stop: int | None = None
         x0[eq.state_index(f"{name}_activation")] = a0[m]
     x0 = contact_state(eq, model, q_rec[0], x=x0)
 
-    u_spline = [np.interp]  # linear in time between frames
-
-    def u_of(t):
-        return np.array([u_spline[0](t, t_rec, excitation[:, m]) for m in range(muscles.n_muscles)])
+    def u_of(t):  # linear in time between frames
+        return np.array([np.interp(t, t_rec, excitation[:, m]) for m in range(muscles.n_muscles)])
 
     calls = [0]
     last = [_time.perf_counter()]
