@@ -10,6 +10,14 @@ residual forces in body weights, and the spring GRF against the plates per foot 
 RMSE over the frames the foot stands loaded on a plate).
 
     python benchmarks/bench_simulate.py [TRIAL.c3d ...] [--rtol 1e-3] [--start 10] [--stop -10]
+
+Measured (2 shared cores, rtol 1e-3, fitted floors), frames 10 to n-10, about 1.4-1.7 s each:
+real-time ratio 0.0035-0.005 (some 200-290 times slower than real time). At 2 Hz tracking,
+2014007_C4_04: joints <= 1.7 deg RMS, controller 44 % of the joint moments' RMS, pelvis vertical
+residual 0.12 BW RMS, spring GRF r vertical 0.85/0.85 and AP 0.72/0.87 (right/left); but
+2014001_C4_05 and 2015026_C4_04: joints up to 15.6 and 4.8 deg, controller 97-99 %, vertical r
+0.37/-0.32 and -0.37/0.73. At 4 Hz those two track within 1.9 deg, with the controller at 75-98 %
+and pelvis vertical residuals of 0.32-0.44 BW.
 """
 
 from __future__ import annotations
