@@ -1,4 +1,5 @@
-"""A trial as a renderer sees it: skeleton transforms, meshes, blend shapes and force lines.
+"""A trial as a renderer sees it: skeleton transforms, meshes, blend shapes, force lines and
+the muscles' lines of action.
 
 Everything an exporter writes, computed here as plain arrays in animuscle's frame (x forward,
 y up, z to the subject's right; metres, radians, seconds), so that an exporter
@@ -38,6 +39,7 @@ __all__ = [
     "Joint",
     "MeshAnimation",
     "MuscleGeometry",
+    "MuscleLines",
     "MuscleMeshes",
     "RigidMesh",
     "Scene",
@@ -46,6 +48,7 @@ __all__ = [
     "force_lines",
     "joint_world_positions",
     "leg_planes",
+    "muscle_lines_of_action",
     "parse_frames",
     "rest_pose",
     "segment_meshes",
@@ -422,6 +425,107 @@ def force_lines(analysis, mask, anchor, scale: float = GRF_SCALE) -> tuple[Force
     return tuple(out)
 
 
+@dataclass(frozen=True)
+class MuscleLines:
+    """The muscles' lines of action: each muscle's path as a polyline with a fixed number of
+    vertices, and its activation, per frame.
+
+    names : (n_muscles,) the muscles' names; vertex_counts : (n_muscles,) int, each
+    polyline's number of vertices (its path points, origin first, insertion last), the
+    same in every frame; points : (n, Σ vertex_counts, 3) m, the vertices of every muscle
+    one after the other, in the world (animuscle's frame, on the drawn legs, see
+    :func:`muscle_lines_of_action`); activation : (n, n_muscles), in [0, 1].
+    """
+
+    names: tuple
+    vertex_counts: np.ndarray
+    points: np.ndarray
+    activation: np.ndarray
+
+    def select(self, mask) -> MuscleLines:
+        """The frames ``mask`` (n,) bool (or indices) only."""
+        return MuscleLines(self.names, self.vertex_counts, self.points[mask], self.activation[mask])
+
+
+def muscle_lines_of_action(model: SagittalModel, muscles, q, activation) -> MuscleLines:
+    """The lines of action of ``muscles`` (a :class:`animuscle.muscles.MuscleSet` on the
+    7-segment skeleton, e.g. :func:`animuscle.muscles.default_muscle_set`) at the poses
+    q (n, 9) (m, rad), carrying ``activation`` (n, n_muscles) in [0, 1] (for instance
+    static optimisation's; values within 1e-9 of the bounds are clipped to them).
+
+    Placement. :func:`animuscle.muscles.path_points` gives the points in the model's frame,
+    where both legs share the plane z = 0 and a point's z is its offset from its leg's
+    axis (the default set's pelvis points are given from the hip joint centre). The scene
+    draws each leg's joints and segment boxes in its plane ``z = ±leg_planes(model)``
+    (:func:`leg_planes`); every segment turns about z only, so a point fixed in a segment
+    of the right (left) leg is drawn where its segment's drawn frame carries it by adding
+    +leg_planes[0] (−leg_planes[1]) to its z. A muscle takes its leg's shift for all its
+    points, those on the HAT included (a pelvis point then moves rigidly with the pelvis
+    joint, at its offset from that leg's hip). A muscle with points on no leg is not
+    shifted; one with points on both legs is a :class:`ModelError`.
+
+    Fixed topology. A conditional path point out of its range (OpenSim's
+    ``ConditionalPathPoint``) is not on the path; engines and Blender's importer want a
+    curve's vertex count constant over time, so the point is kept and placed on the
+    straight line between its nearest active neighbours a and b in the path, at the
+    projection of its own location p there: a + t (b − a), t = clip((p − a)·(b − a) /
+    |b − a|², 0, 1) (t = 0 where a = b). The drawn polyline is then the path's own.
+    An inactive first or last point sits on its nearest active neighbour.
+
+    Raises :class:`ModelError` for activations of the wrong shape, not finite, or outside
+    [0, 1], naming the muscle and the frame.
+    """
+    from .muscles.paths import path_points
+    from .muscles.sagittal import sagittal_body_kinematics
+
+    q = np.asarray(q, dtype=float)
+    names = tuple(muscles.names)
+    a = np.asarray(activation, dtype=float)
+    if a.shape != (q.shape[0], len(names)):
+        raise ModelError(f"muscle activations must have shape (n_frames, n_muscles) = "
+                         f"({q.shape[0]}, {len(names)}), got {a.shape}")
+    bad = ~np.isfinite(a) | (a < -1e-9) | (a > 1.0 + 1e-9)
+    if bad.any():
+        frame, k = np.argwhere(bad)[0]
+        raise ModelError(f"activation of muscle {names[k]!r} at frame {frame} must lie in [0, 1], "
+                         f"got {a[frame, k]}")
+    points, active, start = path_points(muscles, sagittal_body_kinematics(model, q))
+    counts = np.diff(np.append(start, points.shape[1]))
+    planes = leg_planes(model)
+    for k, (s, c) in enumerate(zip(start, counts, strict=True)):  # muscles, not frames
+        sides = {seg[-2:] for seg in muscles.paths[k].segments} & {"_r", "_l"}
+        if len(sides) > 1:
+            raise ModelError(f"muscle {names[k]!r} has points on both legs")
+        seg = slice(s, s + c)
+        if sides:
+            points[:, seg, 2] += planes[0] if sides == {"_r"} else -planes[1]
+        _place_inactive(points[:, seg], active[:, seg], names[k])
+    return MuscleLines(names, counts.astype(np.int64), points, np.clip(a, 0.0, 1.0))
+
+
+def _place_inactive(points, active, name: str) -> None:
+    """Move each inactive point of one path (points (n, k, 3), active (n, k) bool) in place
+    onto the segment between its nearest active neighbours (:func:`muscle_lines_of_action`)."""
+    n, k = active.shape
+    if not active.any(1).all():
+        frame = int(np.argmin(active.any(1)))
+        raise ModelError(f"muscle {name!r} has no active path point at frame {frame}")
+    if active.all():
+        return
+    idx = np.broadcast_to(np.arange(k), (n, k))
+    prev = np.maximum.accumulate(np.where(active, idx, -1), axis=1)
+    nxt = np.minimum.accumulate(np.where(active, idx, k)[:, ::-1], axis=1)[:, ::-1]
+    prev = np.where(prev < 0, nxt, prev)
+    nxt = np.where(nxt >= k, prev, nxt)
+    rows = np.arange(n)[:, None]
+    a, b = points[rows, prev], points[rows, nxt]
+    d = b - a
+    dd = np.einsum("nki,nki->nk", d, d)
+    t = np.clip(np.einsum("nki,nki->nk", points - a, d) / np.where(dd > 0, dd, 1.0), 0.0, 1.0)
+    placed = a + np.where(dd > 0, t, 0.0)[..., None] * d
+    points[~active] = placed[~active]
+
+
 def parse_frames(text: str) -> tuple:
     """'A:B' -> (A, B), first and last frame inclusive; either may be empty (None)."""
     parts = text.split(":")
@@ -463,6 +567,8 @@ class Scene:
     muscles : the deforming meshes (computed when iterated), or None.
     force_lines : the ground reactions as lines (empty if not asked).
     metadata : plain values describing the source (file name, table, mass in kg).
+    muscle_lines : the muscles' lines of action and activations over the exported frames,
+        or None.
     """
 
     name: str
@@ -473,10 +579,12 @@ class Scene:
     muscles: MuscleMeshes | None
     force_lines: tuple
     metadata: dict
+    muscle_lines: MuscleLines | None = None
 
 
 def build_scene(analysis, *, frames=None, muscles: bool = True, blendshapes: int = 0,
-                grf: bool = False, mesh_resolution=(8, 8, 24), grf_scale: float = GRF_SCALE) -> Scene:
+                grf: bool = False, mesh_resolution=(8, 8, 24), grf_scale: float = GRF_SCALE,
+                muscle_lines: MuscleLines | tuple | None = None) -> Scene:
     """The scene of ``analysis`` (an :class:`animuscle.analysis.TrialAnalysis`).
 
     frames : None for all, (first, last) trial frame indices inclusive (either None), or "A:B".
@@ -484,6 +592,10 @@ def build_scene(analysis, *, frames=None, muscles: bool = True, blendshapes: int
         their K-shape blend-shape fits (see :class:`MuscleMeshes`).
     grf : predicted and measured ground reactions as force lines, grf_scale m per N.
     mesh_resolution : tessellation of each head (see ``BSplineSolid.tessellate``).
+    muscle_lines : None (no lines), a :class:`MuscleLines` over all the analysis's frames,
+        or (muscle_set, activation) with activation (n_analysis_frames, n_muscles), as static
+        optimisation gives them: the lines of action of :func:`muscle_lines_of_action`. Either is cut
+        to ``frames``.
     """
     if int(blendshapes) != blendshapes or blendshapes < 0:
         raise ModelError(f"the number of blend shapes must be an integer >= 0, got {blendshapes!r}")
@@ -501,8 +613,25 @@ def build_scene(analysis, *, frames=None, muscles: bool = True, blendshapes: int
         lines = force_lines(analysis, mask, anchor, grf_scale)
     meshes = MuscleMeshes(model, q, tuple(mesh_resolution), bool(muscles), int(blendshapes)) \
         if muscles or blendshapes else None
+    if muscle_lines is not None:
+        try:
+            if isinstance(muscle_lines, MuscleLines):
+                if muscle_lines.points.shape[0] != mask.size:
+                    raise ModelError(f"muscle lines have {muscle_lines.points.shape[0]} frames, "
+                                     f"the analysis {mask.size}")
+                muscle_lines = muscle_lines.select(mask)
+            else:
+                muscle_set, activation = muscle_lines
+                activation = np.asarray(activation, dtype=float)
+                if activation.ndim != 2 or activation.shape[0] != mask.size:
+                    raise ModelError(f"muscle activations must have one row per analysed frame "
+                                     f"({mask.size}), got shape {activation.shape}")
+                muscle_lines = muscle_lines_of_action(model, muscle_set, q, activation[mask])
+        except ModelError as exc:
+            raise ModelError(f"{source.name}: {exc}") from None
     return Scene(name=source.stem, time_codes=np.asarray(kin.frames)[mask].astype(float),
                  rate=float(kin.rate) if len(kin.time) > 1 else 100.0,  # a single frame: any rate
                  skeleton=skeleton, segments=segment_meshes(model), muscles=meshes,
                  force_lines=lines,
-                 metadata={"source": source.name, "table": model.table, "mass_kg": float(analysis.mass)})
+                 metadata={"source": source.name, "table": model.table, "mass_kg": float(analysis.mass)},
+                 muscle_lines=muscle_lines)
