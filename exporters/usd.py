@@ -2,7 +2,8 @@
 
 This module only writes: it takes the plain arrays of a :class:`animuscle.scene.Scene` (or of
 several :class:`animuscle.scene.SkeletonAnimation`), changes their axes and units, and writes
-them. What the skeleton, the meshes, the blend shapes and the force lines are is said there.
+them. What the skeleton, the meshes, the blend shapes, the force lines and the muscles' lines
+of action are is said there.
 
 The stage of :func:`write_usd` (``/<Trial>`` is the default prim, an untransformed Xform)::
 
@@ -17,6 +18,17 @@ The stage of :func:`write_usd` (``/<Trial>`` is the default prim, an untransform
             medial_r, ...         Mesh, time-sampled points, normals and extent
         GRF                       Scope (with force lines)
             predicted_r, ...      BasisCurves, one segment per frame
+        MuscleLines               Scope (with the muscles' lines of action)
+            soleus_r, ...         BasisCurves, linear, one curve through the muscle's path
+                                  points: time-sampled points and extent, constant widths,
+                                  time-sampled primvars:activation (float[], uniform: one
+                                  per curve) and primvars:displayColor (its colour,
+                                  :func:`activation_colour`, uniform)
+
+The lines of action keep a Scope of their own, apart from ``Muscles`` (the gastrocnemius
+heads' meshes), so that an importer's or a script's look-up by name meets only one kind.
+An engine shades a line by ``primvars:activation`` (0 to 1, static optimisation's
+activation) or shows ``displayColor`` as it is.
 
 :func:`write_animations` writes several animations of one skeleton (``animuscle blend``:
 one per method) to one stage, one SkelRoot each, ``/<Clip>/<method>``, its prims named
@@ -51,6 +63,7 @@ __all__ = [
     "SUFFIXES",
     "ExportError",
     "UnknownFormatError",
+    "activation_colour",
     "axis_matrix",
     "check_usd_output",
     "write_animations",
@@ -60,6 +73,9 @@ __all__ = [
 SUFFIXES = (".usda", ".usdc", ".usdz", ".usd")
 LINE_WIDTH = 0.01  # m, the force lines' width
 LINE_PAD = 0.005  # m, the force lines' extent beyond their end points
+MUSCLE_LINE_WIDTH = 0.006  # m, the lines of action's width
+# linear RGB display colours at activation 0 (blue) and 1 (red)
+ACTIVATION_COLOURS = ((0.1, 0.2, 0.9), (0.9, 0.05, 0.05))
 
 
 class ExportError(AnimuscleError):
@@ -77,6 +93,15 @@ def axis_matrix(up_axis: str) -> np.ndarray:
     if up_axis == "Z":
         return np.array([[1.0, 0.0, 0.0], [0.0, 0.0, -1.0], [0.0, 1.0, 0.0]])
     raise ExportError(f"up axis must be 'Y' or 'Z', got {up_axis!r}")
+
+
+def activation_colour(activation) -> np.ndarray:
+    """(..., 3) float32 linear RGB of activations a (...): the straight line from blue at
+    a = 0 to red at a = 1 (:data:`ACTIVATION_COLOURS` c0, c1), (1 − a) c0 + a c1, a
+    clipped to [0, 1]."""
+    a = np.clip(np.asarray(activation, dtype=float), 0.0, 1.0)[..., None]
+    c0, c1 = (np.asarray(c, dtype=float) for c in ACTIVATION_COLOURS)
+    return ((1.0 - a) * c0 + a * c1).astype(np.float32)
 
 
 def check_usd_output(path, *, force: bool = False) -> str:
@@ -109,8 +134,10 @@ def write_usd(scene, path, *, up_axis: str = "Z", meters_per_unit: float = 1.0,
     ``<head>_morph``, whose K blend shapes' weights are animated in the SkelAnimation (what
     engines import as morph targets).
 
+    The scene's lines of action (if any) go under ``MuscleLines``, one BasisCurves each.
+
     Returns a summary dict (path, frames, time codes, joints, muscle vertices, the blend
-    shapes' fit errors in mm, grf).
+    shapes' fit errors in mm, grf, muscle_lines: the muscles drawn as lines).
     """
     from pxr import Usd, UsdGeom, Vt
 
@@ -153,12 +180,16 @@ def write_usd(scene, path, *, up_axis: str = "Z", meters_per_unit: float = 1.0,
 
     if scene.force_lines:
         _write_lines(stage, rp.AppendChild("GRF"), scene.force_lines, codes, m, scale)
+    lines = scene.muscle_lines
+    if lines is not None:
+        _write_muscle_lines(stage, rp.AppendChild("MuscleLines"), lines, codes, m, scale)
 
     _export(stage, path, suffix, force)
     return {"path": str(path), "frames": int(codes.size), "start_time_code": int(codes[0]),
             "end_time_code": int(codes[-1]), "time_codes_per_second": rate, "up_axis": up_axis,
             "meters_per_unit": meters_per_unit, "joints": scene.skeleton.joint_names,
-            "muscle_vertices": n_vertices, "blendshapes": fits, "grf": bool(scene.force_lines)}
+            "muscle_vertices": n_vertices, "blendshapes": fits, "grf": bool(scene.force_lines),
+            "muscle_lines": list(lines.names) if lines is not None else []}
 
 
 def _stage_axes(up_axis: str, meters_per_unit: float) -> tuple[np.ndarray, float]:
@@ -425,6 +456,40 @@ def _write_lines(stage, scope_path, lines, codes, m, scale):
             p_attr.Set(Vt.Vec3fArray.FromNumpy(pts[i]), tc)
             e_attr.Set(Vt.Vec3fArray.FromNumpy(np.stack([pts[i].min(0) - pad, pts[i].max(0) + pad])), tc)
             vis.Set(UsdGeom.Tokens.inherited if line.visible[i] else UsdGeom.Tokens.invisible, tc)
+
+
+def _write_muscle_lines(stage, scope_path, lines, codes, m, scale):
+    """The lines of action (:class:`animuscle.scene.MuscleLines`): per muscle a linear
+    BasisCurves of one curve through its vertices, with its activation and colour per frame
+    (module docstring)."""
+    from pxr import Sdf, Usd, UsdGeom, Vt
+
+    if lines.points.shape[0] != codes.size or lines.activation.shape[0] != codes.size:
+        raise ExportError(f"muscle lines have {lines.points.shape[0]} frames, the scene {codes.size}")
+    UsdGeom.Scope.Define(stage, scope_path)
+    pts = (lines.points @ (scale * m.T)).astype(np.float32)
+    activation = lines.activation.astype(np.float32)
+    colour = activation_colour(lines.activation)
+    pad = 0.5 * MUSCLE_LINE_WIDTH * scale
+    ends = np.cumsum(lines.vertex_counts)
+    for k, (name, end, count) in enumerate(zip(lines.names, ends, lines.vertex_counts, strict=True)):
+        p = pts[:, end - count:end]
+        lo, hi = p.min(1) - pad, p.max(1) + pad
+        curve = UsdGeom.BasisCurves.Define(stage, scope_path.AppendChild(_prim_name(name)))
+        curve.CreateTypeAttr(UsdGeom.Tokens.linear)
+        curve.CreateCurveVertexCountsAttr(Vt.IntArray([int(count)]))
+        curve.CreateWidthsAttr(Vt.FloatArray([MUSCLE_LINE_WIDTH * scale]))
+        curve.SetWidthsInterpolation(UsdGeom.Tokens.constant)
+        a_attr = UsdGeom.PrimvarsAPI(curve).CreatePrimvar(
+            "activation", Sdf.ValueTypeNames.FloatArray, UsdGeom.Tokens.uniform)
+        c_attr = curve.CreateDisplayColorPrimvar(UsdGeom.Tokens.uniform)
+        p_attr, e_attr = curve.CreatePointsAttr(), curve.CreateExtentAttr()
+        for i, c in enumerate(codes):
+            tc = Usd.TimeCode(c)
+            p_attr.Set(Vt.Vec3fArray.FromNumpy(p[i]), tc)
+            e_attr.Set(Vt.Vec3fArray.FromNumpy(np.stack([lo[i], hi[i]])), tc)
+            a_attr.Set(Vt.FloatArray.FromNumpy(activation[i, k:k + 1]), tc)
+            c_attr.Set(Vt.Vec3fArray.FromNumpy(colour[i, k:k + 1]), tc)
 
 
 def _export(stage, path: Path, suffix: str, force: bool) -> None:
