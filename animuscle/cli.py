@@ -141,6 +141,10 @@ def build_parser() -> argparse.ArgumentParser:
                         "reports the fit error")
     p.add_argument("--grf", action="store_true",
                    help="also the predicted and measured GRF as time-sampled lines at the centre of pressure")
+    p.add_argument("--no-muscle-lines", action="store_true",
+                   help="no muscle lines of action (by default the default set's eighteen muscles "
+                        "as curves with their static-optimisation activation, Σ a², as a "
+                        "time-sampled primvar and colour, for engines to shade)")
     p.add_argument("--force", action="store_true", help="replace an existing output")
     _model_options(p)
     _common(p)
@@ -372,15 +376,18 @@ def cmd_export(args) -> int:
         raise AnimuscleError(f"USD export needs usd-core: pip install usd-core ({exc})") from None
     check_usd_output(args.output, force=args.force)
     frames = parse_frames(args.frames) if args.frames else None
-    steps = ["analyze", "export"]
+    steps = ["analyze"] + ([] if args.no_muscle_lines else ["muscles"]) + ["export"]
     bar = _progress(steps, args, desc="export", unit="stage")
+    lines = None
     for step in bar:
         if step == "analyze":
             a = analyze_trial(load_trial(args.trial, mass=args.mass), table=args.table,
                               cutoff=args.cutoff, rule=args.rule)
+        elif step == "muscles":
+            lines = _export_activations(args, a)
         else:
             scene = build_scene(a, frames=frames, muscles=not args.no_muscles,
-                                blendshapes=args.blendshapes, grf=args.grf)
+                                blendshapes=args.blendshapes, grf=args.grf, muscle_lines=lines)
             summary = write_usd(scene, args.output, up_axis=args.up_axis,
                                 meters_per_unit=args.meters_per_unit, force=args.force)
     if args.json:
@@ -389,11 +396,28 @@ def cmd_export(args) -> int:
         print(f"wrote {summary['path']}: {summary['frames']} frames (time codes "
               f"{summary['start_time_code']}-{summary['end_time_code']} at "
               f"{summary['time_codes_per_second']:g}/s), {len(summary['joints'])} joints, "
-              f"{len(summary['muscle_vertices'])} muscle meshes")
+              f"{len(summary['muscle_vertices'])} muscle meshes, {len(summary['muscle_lines'])} "
+              f"muscle lines")
         for head, fit in summary["blendshapes"].items():
             print(f"  {head}: {fit['shapes']} blend shapes, fit error max {fit['max_error_mm']:.3f} mm, "
                   f"RMS {fit['rms_error_mm']:.3f} mm")
     return 0
+
+
+def _export_activations(args, a):
+    """(muscle set, activations (n_frames, n_muscles)) for the export's lines of action: the
+    muscles pipeline of ``animuscle muscles`` (Σ a², rigid tendon) on the same trial and
+    model options, its default muscle set on the analysis's skeleton."""
+    from .muscle_analysis import analyze_trial_muscles
+    from .muscles import default_muscle_set
+
+    ma = analyze_trial_muscles(args.trial, mass=args.mass, table=args.table, cutoff=args.cutoff,
+                               rule=args.rule)
+    muscles = default_muscle_set(a.model)
+    if tuple(ma.muscles) != muscles.names or ma.so.activation.shape[0] != a.kin.q.shape[0]:
+        raise AnimuscleError(f"{args.trial}: the muscles pipeline's muscles or frames are not the "
+                             "export's")
+    return muscles, ma.so.activation
 
 
 # ----------------------------------------------------------------------------- demo
