@@ -470,7 +470,7 @@ def muscle_lines_of_action(model: SagittalModel, muscles, q, activation) -> Musc
     straight line between its nearest active neighbours a and b in the path, at the
     projection of its own location p there: a + t (b − a), t = clip((p − a)·(b − a) /
     |b − a|², 0, 1) (t = 0 where a = b). The drawn polyline is then the path's own.
-    An inactive first or last point sits on its nearest active neighbour.
+    Origin and insertion are always active (the path module refuses conditional ones).
 
     Raises :class:`ModelError` for activations of the wrong shape, not finite, or outside
     [0, 1], naming the muscle and the frame.
@@ -499,24 +499,20 @@ def muscle_lines_of_action(model: SagittalModel, muscles, q, activation) -> Musc
         seg = slice(s, s + c)
         if sides:
             points[:, seg, 2] += planes[0] if sides == {"_r"} else -planes[1]
-        _place_inactive(points[:, seg], active[:, seg], names[k])
+        _place_inactive(points[:, seg], active[:, seg])
     return MuscleLines(names, counts.astype(np.int64), points, np.clip(a, 0.0, 1.0))
 
 
-def _place_inactive(points, active, name: str) -> None:
+def _place_inactive(points, active) -> None:
     """Move each inactive point of one path (points (n, k, 3), active (n, k) bool) in place
     onto the segment between its nearest active neighbours (:func:`muscle_lines_of_action`)."""
     n, k = active.shape
-    if not active.any(1).all():
-        frame = int(np.argmin(active.any(1)))
-        raise ModelError(f"muscle {name!r} has no active path point at frame {frame}")
     if active.all():
         return
     idx = np.broadcast_to(np.arange(k), (n, k))
-    prev = np.maximum.accumulate(np.where(active, idx, -1), axis=1)
-    nxt = np.minimum.accumulate(np.where(active, idx, k)[:, ::-1], axis=1)[:, ::-1]
-    prev = np.where(prev < 0, nxt, prev)
-    nxt = np.where(nxt >= k, prev, nxt)
+    # origin and insertion are active: every point has an active neighbour either side
+    prev = np.maximum.accumulate(np.where(active, idx, 0), axis=1)
+    nxt = np.minimum.accumulate(np.where(active, idx, k - 1)[:, ::-1], axis=1)[:, ::-1]
     rows = np.arange(n)[:, None]
     a, b = points[rows, prev], points[rows, nxt]
     d = b - a

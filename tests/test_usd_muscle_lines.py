@@ -46,15 +46,21 @@ def muscles(demo):
     return default_muscle_set(demo.model)
 
 
-@pytest.fixture(scope="module")
-def so(demo, muscles):
-    """Static optimisation of the demo walk (Σ a², rigid tendon) on the top-down moments of
-    the six leg coordinates."""
-    geo = path_geometry(muscles, sagittal_body_kinematics(demo.model, demo.kin.q), demo.kin.qd)
-    force = muscle_set_force(muscles, geo)
-    result = static_optimization(geo.moment_arm[:, :, 3:], demo.top_down[:, 3:],
+def static_optimization_of(analysis):
+    """The default muscle set on the analysis's skeleton and its static optimisation (Σ a²,
+    rigid tendon) on the top-down moments of the six leg coordinates."""
+    muscle_set = default_muscle_set(analysis.model)
+    kin = sagittal_body_kinematics(analysis.model, analysis.kin.q)
+    geo = path_geometry(muscle_set, kin, analysis.kin.qd)
+    force = muscle_set_force(muscle_set, geo)
+    result = static_optimization(geo.moment_arm[:, :, 3:], analysis.top_down[:, 3:],
                                  force.active_force_per_activation, force.passive_force)
-    return result.activation
+    return muscle_set, result.activation
+
+
+@pytest.fixture(scope="module")
+def so(demo):
+    return static_optimization_of(demo)[1]
 
 
 def export(demo, muscle_set, activation, path, *, meshes=False, **options):
@@ -242,6 +248,17 @@ def test_bad_activations_are_clear_errors(demo, muscles, so, tmp_path):
         build_scene(demo, muscles=False, muscle_lines=(muscles, so[:, 1:]))
 
 
+@pytest.mark.realdata
+def test_a_schreiber_trial_exports_its_lines_without_validator_errors(data_dir, tmp_path):
+    a = analyze_trial(load_trial(data_dir / "schreiber_moissenet_2019/2014019/dynamic/2014019_C5_03.c3d"))
+    muscle_set, activation = static_optimization_of(a)
+    out = tmp_path / "trial.usdc"
+    export(a, muscle_set, activation, out, meshes=True, grf=True, meters_per_unit=0.01)
+    stage = Usd.Stage.Open(str(out))
+    assert validation_errors(stage) == []
+    assert list(curves(stage)) == list(muscle_set.names)
+
+
 # ---------------------------------------------------------------- Blender as a real importer
 
 BLENDER_SCRIPT = r"""
@@ -308,6 +325,10 @@ def _run(*args):
 
 
 def test_cli_export_draws_the_lines_by_default(tmp_path):
+    """``animuscle export`` writes the lines with the activations of the muscles pipeline
+    (what ``animuscle muscles`` computes on the same trial), frame by frame."""
+    from animuscle.muscle_analysis import analyze_trial_muscles
+
     out, bare = tmp_path / "walk.usdc", tmp_path / "bare.usda"
     proc = _run("export", demo_clip_path(), "-o", out, "--frames", "10:49", "--no-muscles", "--json")
     assert proc.returncode == 0, proc.stderr
@@ -316,9 +337,12 @@ def test_cli_export_draws_the_lines_by_default(tmp_path):
     assert validation_errors(stage) == []
     names = summary["muscle_lines"]
     assert len(names) == 18 and list(curves(stage)) == names
-    a = [UsdGeom.PrimvarsAPI(c).GetPrimvar("activation").Get(Usd.TimeCode(30))[0]
-         for c in curves(stage).values()]
-    assert all(0.0 <= x <= 1.0 for x in a) and max(a) > 0.0
+    got = np.array([[UsdGeom.PrimvarsAPI(c).GetPrimvar("activation").Get(Usd.TimeCode(f))[0]
+                     for c in curves(stage).values()] for f in range(10, 50)])
+    ma = analyze_trial_muscles(demo_clip_path())
+    assert list(ma.muscles) == names
+    np.testing.assert_allclose(got, ma.so.activation[10:50], rtol=0, atol=6e-8)
+    assert got.max() > 0.1
     proc = _run("export", demo_clip_path(), "-o", bare, "--no-muscles", "--no-muscle-lines", "--json")
     assert proc.returncode == 0, proc.stderr
     assert json.loads(proc.stdout)["muscle_lines"] == []
