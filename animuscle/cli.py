@@ -123,8 +123,10 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("export", help="skeleton animation and muscle meshes as USD",
                        description="Write the trial as OpenUSD: a UsdSkel skeleton (pelvis root) "
-                                   "with its animation, rigidly skinned segment meshes and the "
-                                   "four gastrocnemius heads as time-sampled meshes. Time code = "
+                                   "with its animation, rigidly skinned segment meshes, the "
+                                   "four gastrocnemius heads as time-sampled meshes and the "
+                                   "muscles' lines of action as curves carrying their "
+                                   "static-optimisation activation. Time code = "
                                    "frame, timeCodesPerSecond = capture rate. Unreal: --up-axis Z "
                                    "--meters-per-unit 0.01; Blender: --up-axis Z (the default).")
     p.add_argument("trial", type=Path, metavar="TRIAL.c3d")

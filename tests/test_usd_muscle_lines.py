@@ -23,7 +23,7 @@ from animuscle.muscles import (
     sagittal_body_kinematics,
     static_optimization,
 )
-from animuscle.scene import build_scene
+from animuscle.scene import build_scene, muscle_lines_of_action
 from animuscle.skeleton.model import COORDINATES
 from animuscle.trial import load_trial
 from exporters.usd import activation_colour, write_usd
@@ -234,6 +234,21 @@ def test_without_lines_the_scene_is_unchanged(demo, tmp_path):
     info = write_usd(build_scene(demo, muscles=False), out)
     assert info["muscle_lines"] == []
     assert not Usd.Stage.Open(str(out)).GetDefaultPrim().GetChild("MuscleLines")
+
+
+def test_lines_given_whole_are_cut_to_the_frames(demo, muscles, so):
+    """build_scene takes the lines over all the analysis's frames, either as made or as
+    (muscle set, activations), and keeps the exported frames of either alike."""
+    whole = muscle_lines_of_action(demo.model, muscles, demo.kin.q, so)
+    a = build_scene(demo, muscles=False, frames=(20, 60), muscle_lines=whole).muscle_lines
+    b = build_scene(demo, muscles=False, frames=(20, 60), muscle_lines=(muscles, so)).muscle_lines
+    assert a.names == b.names == muscles.names
+    np.testing.assert_array_equal(a.vertex_counts, b.vertex_counts)
+    np.testing.assert_allclose(a.points, b.points, rtol=0, atol=1e-12)
+    np.testing.assert_array_equal(a.activation, so[20:61])
+    np.testing.assert_array_equal(b.activation, so[20:61])
+    with pytest.raises(ModelError, match=r"demo_walk\.c3d: muscle lines have 40 frames, the analysis 229"):
+        build_scene(demo, muscles=False, muscle_lines=whole.select(slice(0, 40)))
 
 
 def test_bad_activations_are_clear_errors(demo, muscles, so, tmp_path):
