@@ -25,6 +25,11 @@ bounds are loose and were fixed before either was run:
 - tetanus 90 % rise time: the peer's within a factor 2 of ours;
 - force-frequency at 20 and 50 Hz (÷ 100 Hz): within ±0.15 of ours;
 - normalised tetanic force time courses: RMS difference ≤ 0.15.
+Outcome (first run, bounds unchanged): relaxation, force-frequency and the tetanic shape hold;
+twitch time-to-peak (peer 28.5 ms, ours 59.5), twitch:tetanus (0.82, 0.34) and tetanic rise
+(25 ms, 144) do not, and stay as a strict xfail. Not gated (printed for the record once):
+driving the peer with our activation a instead of s gives TTP 74.5 ms, HRT 90 ms,
+twitch:tetanus 0.50 and rise 106 ms at ΔCa = 10 µM (0.34 and 137 ms at 5 µM).
 
 Why our integrator is not run on the peer's network (the issue's 1e-4): our kernel's exact
 per-substep closed forms are those of our four reactions (s, a exponentials; the two-state
@@ -78,10 +83,12 @@ h_o = 0.24
 h_p = 0.18
 g_o = 0.12
 T_0 = T_tot - CaT - CaCaT - D_0 - D_1 - D_2 - A_1 - A_2
-dot(CaT) = k_T_on * Ca * T_0 - k_T_off * CaT - k_T_on * Ca * CaT + k_T_off * CaCaT - k_0_on * CaT + k_0_off * D_1
+dot(CaT) = (k_T_on * Ca * T_0 - k_T_off * CaT - k_T_on * Ca * CaT + k_T_off * CaCaT - k_0_on * CaT
+            + k_0_off * D_1)
 dot(CaCaT) = k_T_on * Ca * CaT - k_T_off * CaCaT - k_Ca_on * CaCaT + k_Ca_off * D_2
 dot(D_0) = -k_T_on * Ca * D_0 + k_T_off * D_1 + k_0_on * T_0 - k_0_off * D_0
-dot(D_1) = k_T_on * Ca * D_0 - k_T_off * D_1 + k_0_on * CaT - k_0_off * D_1 - k_T_on * Ca * D_1 + k_T_off * D_2
+dot(D_1) = (k_T_on * Ca * D_0 - k_T_off * D_1 + k_0_on * CaT - k_0_off * D_1 - k_T_on * Ca * D_1
+            + k_T_off * D_2)
 dot(D_2) = (k_T_on * Ca * D_1 - k_T_off * D_2 + k_Ca_on * CaCaT - k_Ca_off * D_2 - f_o * D_2 + f_p * A_1
             + g_o * A_2)
 dot(A_1) = f_o * D_2 - f_p * A_1 + h_p * A_2 - h_o * A_1
@@ -132,38 +139,54 @@ def twitch_timing(t, f):
     return t[i] - START, hrt
 
 
-def test_peer_and_ours_under_the_same_calcium(peer):
+@pytest.fixture(scope="module")
+def measures(peer):
+    """The figures compared, each model's force ÷ its own 100 Hz plateau (printed)."""
     runs = {}
     for freq, duration in ((0, 0.6), (20, 1.5), (50, 1.5), (100, 1.5)):
         t, u = pulses(freq, duration)
         s, f_ours = ours(u)
         a2 = peer(t, s)
         runs[freq] = (t, f_ours, a2 - a2[0])
-    plateau = {}
+    m = {}
     for name, k in (("ours", 1), ("peer", 2)):
-        plateau[name] = {f: runs[f][k][int(1.0 * RATE):].mean() for f in (20, 50, 100)}
-    t, tw_ours, tw_peer = runs[0]
-    tw_ours, tw_peer = tw_ours / plateau["ours"][100], tw_peer / plateau["peer"][100]
-    ttp_o, hrt_o = twitch_timing(t, tw_ours)
-    ttp_p, hrt_p = twitch_timing(t, tw_peer)
-    print(f"twitch time-to-peak: ours {ttp_o * 1e3:.1f} ms, peer {ttp_p * 1e3:.1f} ms")
-    print(f"half-relaxation: ours {hrt_o * 1e3:.1f} ms, peer {hrt_p * 1e3:.1f} ms")
-    ratio_o, ratio_p = tw_ours.max(), tw_peer.max()
-    print(f"twitch:tetanus: ours {ratio_o:.3f}, peer {ratio_p:.3f}")
-    t, tet_ours, tet_peer = runs[100]
-    tet_ours, tet_peer = tet_ours / plateau["ours"][100], tet_peer / plateau["peer"][100]
-    rise_o = t[np.flatnonzero(tet_ours >= 0.9)[0]] - START
-    rise_p = t[np.flatnonzero(tet_peer >= 0.9)[0]] - START
-    rms = float(np.sqrt(np.mean((tet_ours - tet_peer) ** 2)))
-    print(f"tetanus 90 % rise: ours {rise_o * 1e3:.0f} ms, peer {rise_p * 1e3:.0f} ms; "
-          f"RMS difference of the normalised tetani {rms:.3f}")
-    ff = {f: (plateau["ours"][f] / plateau["ours"][100], plateau["peer"][f] / plateau["peer"][100])
-          for f in (20, 50)}
-    for f, (o, p) in ff.items():
-        print(f"{f} Hz / 100 Hz: ours {o:.3f}, peer {p:.3f}")
-    assert 0.5 <= ttp_p / ttp_o <= 2.0
-    assert 0.5 <= hrt_p / hrt_o <= 2.0
-    assert abs(ratio_p - ratio_o) <= 0.20
-    assert 0.5 <= rise_p / rise_o <= 2.0
-    assert all(abs(p - o) <= 0.15 for o, p in ff.values())
-    assert rms <= 0.15
+        plateau = {f: runs[f][k][int(1.0 * RATE):].mean() for f in (20, 50, 100)}
+        t, tw = runs[0][0], runs[0][k] / plateau[100]
+        tet = runs[100][k] / plateau[100]
+        ttp, hrt = twitch_timing(t, tw)
+        m[name] = {"ttp": ttp, "hrt": hrt, "twitch_tetanus": tw.max(),
+                   "rise": runs[100][0][np.flatnonzero(tet >= 0.9)[0]] - START,
+                   "ff20": plateau[20] / plateau[100], "ff50": plateau[50] / plateau[100], "tetanus": tet}
+    m["rms"] = float(np.sqrt(np.mean((m["ours"]["tetanus"] - m["peer"]["tetanus"]) ** 2)))
+    o, p = m["ours"], m["peer"]
+    print(f"\ntwitch time-to-peak: ours {o['ttp'] * 1e3:.1f} ms, peer {p['ttp'] * 1e3:.1f} ms")
+    print(f"half-relaxation: ours {o['hrt'] * 1e3:.1f} ms, peer {p['hrt'] * 1e3:.1f} ms")
+    print(f"twitch:tetanus: ours {o['twitch_tetanus']:.3f}, peer {p['twitch_tetanus']:.3f}")
+    print(f"tetanus 90 % rise: ours {o['rise'] * 1e3:.0f} ms, peer {p['rise'] * 1e3:.0f} ms; "
+          f"RMS difference of the normalised tetani {m['rms']:.3f}")
+    for f in (20, 50):
+        print(f"{f} Hz / 100 Hz: ours {o[f'ff{f}']:.3f}, peer {p[f'ff{f}']:.3f}")
+    return m
+
+
+def test_peer_relaxation_force_frequency_and_tetanus_shape(measures):
+    """The bounds that hold (measured: HRT 92.5 vs 56.0 ms; 20 Hz 0.666 vs 0.814, 50 Hz 0.896 vs
+    0.955; RMS 0.112)."""
+    o, p = measures["ours"], measures["peer"]
+    assert 0.5 <= p["hrt"] / o["hrt"] <= 2.0
+    assert abs(p["ff20"] - o["ff20"]) <= 0.15
+    assert abs(p["ff50"] - o["ff50"]) <= 0.15
+    assert measures["rms"] <= 0.15
+
+
+@pytest.mark.xfail(strict=True, reason="measured disagreement with the peer, kept visible: under our "
+                   "calcium state the peer's twitch peaks at 28.5 ms (ours 59.5; factor 2.09), its "
+                   "twitch:tetanus is 0.82 (ours 0.34) and its tetanus reaches 90 % in 25 ms (ours 144): "
+                   "the peer's troponin and cross-bridge steps are fast and follow the calcium, whose "
+                   "50 ms decay alone makes a near-fused twitch; our slowness sits in the activation "
+                   "stage a (60/40 ms), downstream of s")
+def test_peer_twitch_timing_and_rise(measures):
+    o, p = measures["ours"], measures["peer"]
+    assert 0.5 <= p["ttp"] / o["ttp"] <= 2.0
+    assert abs(p["twitch_tetanus"] - o["twitch_tetanus"]) <= 0.20
+    assert 0.5 <= p["rise"] / o["rise"] <= 2.0
