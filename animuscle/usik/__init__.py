@@ -16,6 +16,7 @@ A trial, in short::
     exc = emg_excitation(read_analogs(path))             # or pattern_excitation(phase), ...
     result = simulate_gastrocnemius(load_usik_parameters(), g, motion, exc, rate)
     result.force                                         # (n, 4) N, HEADS order
+    shaped = couple_force_and_shape(p, g, model, q, exc, rate)   # the shape follows the force
 """
 
 from .excitation import (
@@ -27,7 +28,9 @@ from .excitation import (
 )
 from .gastrocnemius import (
     BellyPoints,
+    ShapeCoupling,
     belly_points,
+    couple_force_and_shape,
     head_moments,
     length_gradient,
     point_stretch,
@@ -37,8 +40,8 @@ from .gastrocnemius import (
 from .integrate import UsikError, UsikResult, integrate_states, rest_state, simulate, substeps
 from .parameters import UsikParameterError, UsikParameters, load_usik_parameters
 
-__all__ = ["BellyPoints", "Excitation", "UsikError", "UsikParameterError", "UsikParameters",
-           "UsikResult", "belly_points", "emg_excitation", "head_moments", "integrate_states",
-           "length_gradient", "load_usik_parameters", "optimisation_excitation", "pattern_excitation",
-           "point_stretch", "pulse_excitation", "rest_state", "simulate", "simulate_gastrocnemius",
-           "substeps", "ward_pcsa"]
+__all__ = ["BellyPoints", "Excitation", "ShapeCoupling", "UsikError", "UsikParameterError",
+           "UsikParameters", "UsikResult", "belly_points", "couple_force_and_shape", "emg_excitation",
+           "head_moments", "integrate_states", "length_gradient", "load_usik_parameters",
+           "optimisation_excitation", "pattern_excitation", "point_stretch", "pulse_excitation",
+           "rest_state", "simulate", "simulate_gastrocnemius", "substeps", "ward_pcsa"]

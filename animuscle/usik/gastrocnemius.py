@@ -26,7 +26,12 @@ import numpy as np
 from ..bspline import span_quadrature, tensor_grid
 from ..skeleton.model import SagittalModel, points_on_segment, segment_kinematics
 from ..spline_solid.gastrocnemius.anatomy import ARCHITECTURE_SHANK, FOOT, HEAD_TYPE, THIGH
-from ..spline_solid.gastrocnemius.deformation import Gastrocnemius, GastrocnemiusMotion, attachment_points
+from ..spline_solid.gastrocnemius.deformation import (
+    Gastrocnemius,
+    GastrocnemiusMotion,
+    attachment_points,
+    deform_gastrocnemius,
+)
 from ..spline_solid.gastrocnemius.measures import _belly_grid
 from ..spline_solid.gastrocnemius.template import GastrocnemiusTemplate, load_template
 from ..spline_solid.lattices import blocks, determinants, volume_grid
@@ -35,8 +40,8 @@ from .excitation import Excitation
 from .integrate import UsikError, UsikResult, simulate
 from .parameters import UsikParameters
 
-__all__ = ["BellyPoints", "belly_points", "head_moments", "length_gradient", "point_stretch",
-           "simulate_gastrocnemius", "ward_pcsa"]
+__all__ = ["BellyPoints", "ShapeCoupling", "belly_points", "couple_force_and_shape", "head_moments",
+           "length_gradient", "point_stretch", "simulate_gastrocnemius", "ward_pcsa"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -128,6 +133,51 @@ def simulate_gastrocnemius(p: UsikParameters, g: Gastrocnemius, motion: Gastrocn
     lam = point_stretch(g, motion, points)
     return simulate(p, excitation.values, lam, points.head, points.volume, ward_pcsa(g, template),
                     rate, heads=g.names, source=excitation.source, **options)
+
+
+@dataclass(frozen=True)
+class ShapeCoupling:
+    """Force → shape (:func:`couple_force_and_shape`): ``motion``, the heads deformed by
+    ``tendon_force`` (n, 4) N, the previous pass's force; ``result``, the Usik closure on that
+    motion; per pass the largest change of force, max |F_k − F_(k−1)| / F0 over heads and
+    frames (``residual``, (passes,); the last is that between result.force and tendon_force)."""
+
+    motion: GastrocnemiusMotion
+    tendon_force: np.ndarray
+    result: UsikResult
+    residual: np.ndarray
+
+
+def couple_force_and_shape(p: UsikParameters, g: Gastrocnemius, model: SagittalModel, q,
+                           excitation: Excitation, rate: float, *, passes: int = 8,
+                           tolerance: float = 1e-3, points: BellyPoints | None = None,
+                           template: GastrocnemiusTemplate | None = None, **options) -> ShapeCoupling:
+    """The heads' shape following their Usik force (DESIGN 4.7; issue 14's force → shape).
+
+    Fixed-point passes: pass 0 deforms the heads with the fixed compliance share
+    (:func:`deform_gastrocnemius` without force) and runs :func:`simulate_gastrocnemius`;
+    each later pass deforms them with the previous pass's force, the tendon's stretch from
+    the Hill module's tendon curve, and runs the closure again, until the force changes by
+    at most ``tolerance`` F0 (or ``passes`` passes; the residuals say how far it got).
+    q : (n, 9); excitation : (n, 4); options go to :func:`simulate`.
+    """
+    if passes < 1 or not tolerance > 0:
+        raise UsikError(f"passes must be >= 1 and tolerance > 0, got {passes}, {tolerance}")
+    points = belly_points(g) if points is None else points
+    motion = deform_gastrocnemius(g, model, q)
+    result = simulate_gastrocnemius(p, g, motion, excitation, rate, points=points, template=template,
+                                    **options)
+    residual = []
+    for _ in range(passes):
+        force = result.force
+        motion = deform_gastrocnemius(g, model, q, tendon_force=force, max_force=result.max_force)
+        new = simulate_gastrocnemius(p, g, motion, excitation, rate, points=points, template=template,
+                                     **options)
+        residual.append(float(np.max(np.abs(new.force - result.force) / result.max_force)))
+        result = new
+        if residual[-1] <= tolerance:
+            break
+    return ShapeCoupling(motion, force, result, np.array(residual))
 
 
 def length_gradient(g: Gastrocnemius, model: SagittalModel, q) -> np.ndarray:

@@ -16,8 +16,18 @@ piecewise-linear map from their rest positions, ending at D. c = 1 stretches the
 unit uniformly; the default c = 0.5 is our estimate guided by Hoang et al. (2007),
 J Exp Biol 210:4159, who found about half of a passive length change of the
 gastrocnemius taken by tendinous tissue, most of which (the aponeuroses) lies along the
-belly. The fibre stretch lambda = |dx/dw| / |dX/dw| of the solid then follows from the
-knee and ankle angles; each control layer's section is scaled by 1 / sqrt(lambda) at
+belly.
+
+Given the muscle's tension F (``tendon_force``, N, per head and frame, with each head's
+maximum isometric force F0), the share is no longer fixed: the tendon's stretch follows the
+force through the Hill module's tendon force-strain curve (Thelen 2003, eq. 1,
+:func:`animuscle.bondgraph.library.hill.tendon_force_strain`), lambda_t = 1 + eps_T with
+eps_T = f_T^-1(F / F0) (:func:`tendon_strain`; a slack tendon, F <= 0, is taken at its slack
+length, eps_T = 0), the tendon's slack length being the solid's rest tendon (1 - beta) D0; the
+belly takes the rest of D, lambda_b = (D/D0 - (1 - beta) lambda_t) / beta. An active belly
+therefore shortens, and bulges, more at the same joint angles. The fibre stretch
+lambda = |dx/dw| / |dX/dw| of the solid then follows from the knee and ankle angles (and the
+force); each control layer's section is scaled by 1 / sqrt(lambda) at
 that layer (the axial derivative of the deformed lattice at the layer's Greville
 abscissa), so the tissue keeps its volume (to well within 1 %) and bulges as it shortens.
 """
@@ -28,6 +38,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ...bondgraph.library.hill import HillCurves
 from ...bspline import design_matrix, greville_abscissae
 from ...errors import ModelError
 from ...skeleton.model import SagittalModel, segment_kinematics
@@ -38,7 +49,7 @@ from .template import GastrocnemiusTemplate, load_template
 
 __all__ = ["Gastrocnemius", "GastrocnemiusMotion", "attachment_points", "build_gastrocnemius",
            "deform_gastrocnemius", "deformed_meshes", "head_solid", "iter_deformed_meshes",
-           "rest_control_points"]
+           "rest_control_points", "tendon_strain"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -158,28 +169,65 @@ def attachment_points(g: Gastrocnemius, model: SagittalModel, q) -> tuple[np.nda
     return out[0], out[1]
 
 
-def _axial_map(zeta, beta, rho, c):
-    """Deformed normalised axial positions for rest ones zeta (..., nw), stretches."""
-    lam_b = 1.0 + (rho - 1.0) / (beta + c * (1.0 - beta))  # (n, 4)
-    lam_t = 1.0 + c * (lam_b - 1.0)
+def tendon_strain(force_norm, curves: HillCurves | None = None) -> np.ndarray:
+    """eps_T = f_T^-1(F/F0), the inverse of the Hill module's tendon force-strain curve
+    (Thelen 2003, eq. 1): in the toe, F/F0 < F_toe, eps = eps_toe ln(1 + (F/F0)(e^k_toe - 1)/F_toe)
+    / k_toe; above it, eps = eps_toe + (F/F0 - F_toe)/k_lin, eps_toe = 0.609 eps0_T, k_lin =
+    1.712/eps0_T; 0 for F <= 0 (slack: the curve is 0 for every eps <= 0, the slack length is
+    taken). force_norm : (...) F/F0; curves : default the Hill module's; returns (...) strain."""
+    curves = HillCurves() if curves is None else curves
+    e0, k, f_toe = curves.tendon_strain_at_f0, curves.tendon_toe_exponent, curves.tendon_toe_force
+    e_toe = 0.609 * e0
+    f = np.maximum(np.asarray(force_norm, dtype=np.float64), 0.0)
+    toe = e_toe / k * np.log1p(np.minimum(f, f_toe) * np.expm1(k) / f_toe)
+    return np.where(f < f_toe, toe, e_toe + (f - f_toe) * e0 / 1.712)
+
+
+def _axial_map(zeta, beta, rho, c, lam_t=None):
+    """Deformed normalised axial positions for rest ones zeta (..., nw), stretches: the belly
+    and tendon share rho by the compliance c, or, given the tendon's stretch lam_t (n, 4), the
+    belly takes the rest."""
+    if lam_t is None:
+        lam_b = 1.0 + (rho - 1.0) / (beta + c * (1.0 - beta))  # (n, 4)
+        lam_t = 1.0 + c * (lam_b - 1.0)
+    else:
+        lam_b = (rho - (1.0 - beta) * lam_t) / beta
     lb, lt = lam_b[..., None], lam_t[..., None]
     b = beta[..., None]
     z = np.where(zeta <= b, lb * zeta, lb * b + lt * (zeta - b))
     return z, lam_b, lam_t
 
 
-def deform_gastrocnemius(g: Gastrocnemius, model: SagittalModel, q) -> GastrocnemiusMotion:
+def deform_gastrocnemius(g: Gastrocnemius, model: SagittalModel, q, tendon_force=None,
+                         max_force=None) -> GastrocnemiusMotion:
     """Deformed lattices of the four heads for every frame of q (n, 9), no frame loop.
 
     The w = 0 end sits on the origin (moving with the thigh), the w = 1 end on the
     insertion (moving with the foot); see the module docstring for the axial map and
-    the section scaling by 1 / sqrt(lambda).
+    the section scaling by 1 / sqrt(lambda). tendon_force : (n, 4) N, each head's tension
+    (e.g. :attr:`animuscle.usik.UsikResult.force`), with max_force : (4,) N > 0, its F0
+    (:attr:`~animuscle.usik.UsikResult.max_force`): the tendon's stretch then follows the
+    force (module docstring); None (the default) keeps the fixed compliance share.
     """
     q = np.asarray(q, dtype=np.float64)
     if q.ndim == 2 and q.shape[1] == 9 and not np.all(np.isfinite(q)):
         bad = np.flatnonzero(~np.all(np.isfinite(q), axis=1))
         raise ModelError(f"q must be finite: NaN or inf in frame {bad[0]}"
                          + (f" and {bad.size - 1} more" if bad.size > 1 else ""))
+    lam_t = None
+    if tendon_force is not None:
+        force = np.asarray(tendon_force, dtype=np.float64)
+        f0 = np.asarray(max_force, dtype=np.float64) if max_force is not None else None
+        if force.shape != (q.shape[0], len(g.names)):
+            raise ModelError(f"tendon_force must be ({q.shape[0]}, {len(g.names)}) N, got {force.shape}")
+        if f0 is None or f0.shape != (len(g.names),) or not np.all(np.isfinite(f0) & (f0 > 0)):
+            raise ModelError(f"max_force must be ({len(g.names)},) finite N > 0 with tendon_force, "
+                             f"got {max_force!r}")
+        if not np.all(np.isfinite(force)):
+            bad = np.argwhere(~np.isfinite(force))[0]
+            raise ModelError(f"tendon_force of gastrocnemius {HEADS[bad[1]]} is not finite in frame "
+                             f"{bad[0]}")
+        lam_t = 1.0 + tendon_strain(force / f0)
     origin, insertion = attachment_points(g, model, q)
     d = insertion - origin
     length = np.linalg.norm(d, axis=-1)
@@ -189,7 +237,7 @@ def deform_gastrocnemius(g: Gastrocnemius, model: SagittalModel, q) -> Gastrocne
     b /= np.linalg.norm(b, axis=-1, keepdims=True)
     nrm = SIDE[:, None] * np.cross(b, t)  # lateral
     zeta = g.lattice[:, 0, 0, :, 2]  # (4, nw) rest axial positions of the layers
-    z, lam_b, lam_t = _axial_map(zeta[None], g.belly_fraction[None], rho, g.tendon_compliance)
+    z, lam_b, lam_t = _axial_map(zeta[None], g.belly_fraction[None], rho, g.tendon_compliance, lam_t)
     if np.any(lam_b <= 0.05) or np.any(lam_t <= 0.05):
         bad = np.argwhere((lam_b <= 0.05) | (lam_t <= 0.05))[0]
         raise ModelError(f"gastrocnemius {HEADS[bad[1]]}: frame {bad[0]} shortens it to "
