@@ -245,7 +245,7 @@ class GroundReactions:
 def predict_ground_reactions(model: SagittalModel, q, qd, qdd, phases: ContactPhases,
                              rule: str = "smooth", floor: float | None = None,
                              hat_com=None, rate: float | None = None,
-                             pivot_height: float = 0.0, kin=None) -> GroundReactions:
+                             pivot_height: float = 0.0, kin=None, tau_correction=None) -> GroundReactions:
     """Top-down: the ground reaction each foot must supply for the observed motion.
 
     The whole-body Newton–Euler balance (inverse dynamics with no external load) gives the
@@ -262,6 +262,8 @@ def predict_ground_reactions(model: SagittalModel, q, qd, qdd, phases: ContactPh
     m_HAT (a_measured - a_rigid), and the whole-body centre of mass uses it too.
     kin : the segment kinematics of q, qd, qdd (frames flattened over a batch) when the
     caller has them already.
+    tau_correction : (n, 9), optional, added to the no-load inverse dynamics (e.g. the
+    gastrocnemius heads' moving mass, :func:`animuscle.usik.inertia.head_inertia_correction`).
     """
     from .dynamics import inverse_dynamics
     from .model import segment_kinematics
@@ -275,6 +277,8 @@ def predict_ground_reactions(model: SagittalModel, q, qd, qdd, phases: ContactPh
     reps = int(np.prod(batch, dtype=int))
     q, qd, qdd = (np.reshape(a, (-1, 9)) for a in (q, qd, qdd))
     tau = inverse_dynamics(model, q, qd, qdd)
+    if tau_correction is not None:
+        tau = tau + np.reshape(tau_correction, tau.shape)
     kin = segment_kinematics(model, q, qd, qdd) if kin is None else kin
     contact = np.tile(phases.contact, (reps, 1))
     weights = np.tile(share_weights(model, kin, phases, rule), (reps, 1))
