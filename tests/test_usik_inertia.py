@@ -123,7 +123,10 @@ def _trials(data_dir):
 def test_grf_tables_with_the_heads_moving_mass(data_dir):
     """The 24 Schreiber–Moissenet trials: validate with and without the heads' moving mass.
     Measured effect printed (median over trials of the area differences, vertical and AP,
-    and the largest RMS change of the predicted GRF); the plates are the yardstick."""
+    and the largest RMS change of the predicted GRF); the plates are the yardstick. Measured:
+    total vertical area difference, median +0.6081 % → +0.6089 %; AP −6.6265 % → −6.6811 %; a
+    trial's area difference moves by at most 0.003 (vertical) and 0.134 (AP) points; RMS ΔGRF
+    at most 0.019 % BW."""
     from animuscle.trial import load_trial
     from animuscle.validation import validate_analysis, validate_trial
 
