@@ -256,31 +256,39 @@ def _event_label_context(label: str, context: str) -> tuple[str, str]:
 def _events(params, first_frame: int, rate: float, n_frames: int, where: str) -> tuple[Event, ...]:
     times = parameter(params, "EVENT", "TIMES")
     used = numbers(parameter(params, "EVENT", "USED"))
-    if times is None or used is None or int(used[0]) <= 0:
+    if times is None or used is None or not used[0] >= 1:  # NaN included
         return ()
+    if not used[0] <= 32767:
+        raise C3DError(f"{where}: EVENT:USED is {used[0]:g}")
     n = int(used[0])
+    if numbers(times) is None:
+        raise C3DError(f"{where}: EVENT:TIMES holds no numbers")
     t = np.asarray(times, dtype=np.float64)
     if t.ndim == 1 and t.size >= 2 * n:  # stored flat: (minutes, seconds) pairs
         t = t[:2 * n].reshape(n, 2).T
     if t.ndim != 2 or t.shape[0] != 2 or t.shape[1] < n:
         raise C3DError(f"{where}: EVENT:TIMES holds {t.size} values, "
                        f"EVENT:USED declares {n} events (2 values each)")
-    absolute = 60.0 * t[0, :n] + t[1, :n]
+    with np.errstate(all="ignore"):  # damaged times (NaN, inf, -3.4e38) are refused below, by name
+        absolute = 60.0 * t[0, :n] + t[1, :n]
     labels = strings(parameter(params, "EVENT", "LABELS"))
     contexts = strings(parameter(params, "EVENT", "CONTEXTS"))
     labels += [""] * (n - len(labels))
     contexts += [""] * (n - len(contexts))
     # Capture time of 1-based frame f is (f - 1) / rate (Vicon, Qualisys): the trial's
     # first frame sits at (first_frame - 1) / rate.
-    rel = absolute - (first_frame - 1) / rate
-    frames = np.rint(rel * rate).astype(np.int64)
+    with np.errstate(all="ignore"):
+        rel = absolute - (first_frame - 1) / rate
+        nearest = np.rint(rel * rate)
+    inside = np.isfinite(nearest) & (nearest >= 0) & (nearest <= n_frames - 1)
+    frames = np.where(inside, nearest, 0).astype(np.int64)
     out = []
     last = (n_frames - 1) / rate
     for i in range(n):
         label, context = _event_label_context(labels[i], contexts[i])
-        if not math.isfinite(rel[i]) or frames[i] < 0 or frames[i] > n_frames - 1:
+        if not inside[i]:
             raise C3DError(
-                f"{where}: event {label!r} ({context}) at {absolute[i]:.3f} s lies outside the "
+                f"{where}: event {label!r} ({context}) at {absolute[i]:.6g} s lies outside the "
                 f"recording (first frame {first_frame} at {(first_frame - 1) / rate:.3f} s, "
                 f"{n_frames} frames: 0 to {last:.3f} s in trial time)")
         out.append(Event(label, context, float(rel[i]), int(frames[i])))

@@ -172,32 +172,51 @@ def _plate_parameters(where: str, params, i: int) -> dict:
     return {"type": kind, "channel": channel, "corners": corners, "origin": origin, "cal": cal}
 
 
-def _plate_frame(corners: np.ndarray) -> np.ndarray:
+def _plate_frame(where: str, i: int, corners: np.ndarray) -> np.ndarray:
     """The plate's axes in the lab (3, 3), columns x, y, z: x from corner 2 to corner 1, y towards
-    corner 1 from corner 4 made orthogonal, z = x × y (the C3D corner order)."""
+    corner 1 from corner 4 made orthogonal, z = x × y (the C3D corner order). Raises
+    ForcePlateError when the corners span no plane (coincident or collinear)."""
     x = corners[0] - corners[1]
     y = corners[0] - corners[3]
-    z = np.cross(x, y)
-    y = np.cross(z, x)
-    return np.stack([v / np.linalg.norm(v) for v in (x, y, z)], axis=1)
+    with np.errstate(all="ignore"):
+        z = np.cross(x, y)
+        y = np.cross(z, x)
+        axes = [v / np.linalg.norm(v) for v in (x, y, z)]
+    if not np.isfinite(axes).all():
+        raise ForcePlateError(f"{where}: force plate {i}: FORCE_PLATFORM:CORNERS span no plane "
+                              f"(corners {corners.tolist()})")
+    return np.stack(axes, axis=1)
 
 
-def _computed_wrenches(where: str, params, analogs: np.ndarray, i: int) -> dict:
+def _computed_wrenches(where: str, params, analogs: np.ndarray, i: int, per_frame: int) -> dict:
     """Plate i's force, moment about its centre, centre of pressure and free moment, all
     (n_samples, 3) in the file's units and the lab frame, from its analog channels
-    ``analogs`` (n_channels, n_samples), as the C3D force-plate description defines them
-    for types 2 and 4: (F, M_o) = C · channels (C = I for type 2), M = M_o + F × o (o the
-    transducer origin from the plate's centre, plate frame), CoP = (−M_y / F_z, M_x / F_z, 0),
-    free moment T = M + F × CoP, each turned into the lab by the plate's axes R and the
-    centre of pressure moved to the corners' mean."""
+    ``analogs`` (n_channels, n_samples; ``per_frame`` samples per point frame), as the C3D
+    force-plate description defines them for types 2 and 4: (F, M_o) = C · channels (C = I
+    for type 2), M = M_o + F × o (o the transducer origin from the plate's centre, plate
+    frame), CoP = (−M_y / F_z, M_x / F_z, 0), free moment T = M + F × CoP, each turned into
+    the lab by the plate's axes R and the centre of pressure moved to the corners' mean.
+    A non-finite analog sample raises ForcePlateError naming the channel and the frame."""
     p = _plate_parameters(where, params, i)
     if np.any((p["channel"] < 0) | (p["channel"] >= analogs.shape[0])):
         raise ForcePlateError(f"{where}: force plate {i}: FORCE_PLATFORM:CHANNEL names channels "
                               f"{(p['channel'] + 1).tolist()}, the file has {analogs.shape[0]}")
-    data = p["cal"] @ analogs[p["channel"]]                               # (6, n)
-    force, moment = data[:3], data[3:] + np.cross(data[:3], p["origin"], axis=0)
-    R = _plate_frame(p["corners"])
-    with np.errstate(divide="ignore", invalid="ignore"):  # undefined where F_z = 0, as in ezc3d
+    channels = analogs[p["channel"]]
+    bad = ~np.isfinite(channels)
+    if bad.any():  # a damaged sample: name it rather than let NaN run through the matrix product
+        row, sample = np.argwhere(bad)[0]
+        c = int(p["channel"][row])
+        labels = strings(parameter(params, "ANALOG", "LABELS"))
+        label = f" ({labels[c].strip()!r})" if c < len(labels) else ""
+        raise ForcePlateError(f"{where}: force plate {i}: analog channel {c + 1}{label} is "
+                              f"{channels[row, sample]} at analog sample {sample} "
+                              f"(point frame {sample // per_frame})")
+    R = _plate_frame(where, i, p["corners"])
+    # Overflow (absurd calibration or samples) leaves inf, which plate_samples refuses by name;
+    # F_z = 0 leaves the centre of pressure undefined, as in ezc3d.
+    with np.errstate(all="ignore"):
+        data = p["cal"] @ channels                                            # (6, n)
+        force, moment = data[:3], data[3:] + np.cross(data[:3], p["origin"], axis=0)
         cop = np.stack([-moment[1] / force[2], moment[0] / force[2], np.zeros(force.shape[1])])
         free = moment + np.cross(force, cop, axis=0)
         return {"force": (R @ force).T, "moment": (R @ moment).T,
@@ -239,7 +258,8 @@ def plate_samples(where: str, c, n_frames: int) -> list[dict]:
         if kind in COMPUTED_PLATE_TYPES:
             if analogs is None:
                 analogs = np.asarray(c["data"]["analogs"], dtype=np.float64)[0]
-            fp = _computed_wrenches(where, params, analogs, i)
+            per_frame = max(analogs.shape[1] // max(n_header_frames, 1), 1)
+            fp = _computed_wrenches(where, params, analogs, i, per_frame)
             pos_unit, force_unit = _point_units(params), _plate_force_units(params)
         else:
             fp = extracted[i]
