@@ -256,10 +256,12 @@ def _event_label_context(label: str, context: str) -> tuple[str, str]:
 def _events(params, first_frame: int, rate: float, n_frames: int, where: str) -> tuple[Event, ...]:
     times = parameter(params, "EVENT", "TIMES")
     used = numbers(parameter(params, "EVENT", "USED"))
-    if times is None or used is None or not used[0] >= 1:  # NaN included
+    if times is None or used is None:
         return ()
-    if not used[0] <= 32767:
-        raise C3DError(f"{where}: EVENT:USED is {used[0]:g}")
+    if not (math.isfinite(used[0]) and used[0] <= 32767):
+        raise C3DError(f"{where}: corrupted parameters: EVENT:USED is {used[0]:g}")
+    if used[0] < 1:
+        return ()
     n = int(used[0])
     if numbers(times) is None:
         raise C3DError(f"{where}: EVENT:TIMES holds no numbers")

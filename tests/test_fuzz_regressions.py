@@ -1,0 +1,122 @@
+"""Regressions of the defects the fuzzers in ``fuzz/`` found (and a few found while fixing them).
+
+Each test rebuilds the damaged file in tmp_path from a shared recording, as the fuzzer made it
+(a byte patch or an ezc3d rewrite), and checks that ``load_trial`` ends in one AnimuscleError
+naming the file and the cause; pytest turns any numerical warning into a failure
+(``filterwarnings = error``), so "no warning reaches the user" is checked too.
+"""
+
+from __future__ import annotations
+
+import math
+import struct
+
+import numpy as np
+import pytest
+from test_trial_bad_input import SOURCE, Layout, raises_one_line, write
+
+from animuscle import C3DError, load_trial
+from animuscle.errors import ForcePlateError
+
+
+def _int16(raw: bytes, lay: Layout, group: str, name: str, k: int = 0) -> int:
+    return struct.unpack_from("<h", raw, lay.data_offset(group, name, raw) + 2 * k)[0]
+
+
+def _patch(raw: bytes, at: int, data: bytes) -> bytes:
+    return raw[:at] + data + raw[at + len(data):]
+
+
+@pytest.fixture
+def source(data_dir) -> tuple[bytes, Layout]:
+    raw = (data_dir / SOURCE).read_bytes()
+    return raw, Layout(raw)
+
+
+# --------------------------------------------------------------------------------------
+# Force plates
+# --------------------------------------------------------------------------------------
+
+@pytest.mark.realdata
+@pytest.mark.parametrize("value", [-math.inf, math.inf, math.nan])
+def test_nonfinite_analog_sample_names_the_channel_and_frame(source, tmp_path, value):
+    """Found by c3d_structure_fuzz: a -inf analog sample of a type-2 plate's channel ran through
+    the calibration product as a RuntimeWarning ('invalid value encountered in matmul')."""
+    raw, lay = source
+    assert lay.is_float
+    n_analogs = _int16(raw, lay, "ANALOG", "USED")
+    per_frame = lay.analog_total // n_analogs
+    channel = _int16(raw, lay, "FORCE_PLATFORM", "CHANNEL") - 1  # plate 0's Fx, 0-based
+    frame, sub = 22, 3
+    at = (lay.data_start + frame * lay.frame_bytes + 16 * lay.n_points
+          + 4 * (sub * n_analogs + channel))
+    path = write(tmp_path, "inf_analog.c3d", _patch(raw, at, struct.pack("<f", value)))
+    raises_one_line(ForcePlateError, path, lambda: load_trial(path), "force plate 0",
+                    f"analog channel {channel + 1}", f"analog sample {frame * per_frame + sub}",
+                    f"point frame {frame})")
+
+
+@pytest.mark.realdata
+@pytest.mark.parametrize("corners", ["coincident", "collinear"])
+def test_degenerate_plate_corners(source, tmp_path, corners):
+    """Corners spanning no plane gave the plate NaN axes (a divide warning) before an error."""
+    raw, lay = source
+    at = lay.data_offset("FORCE_PLATFORM", "CORNERS", raw)  # plate 0: 4 corners x (x, y, z)
+    pts = np.zeros((4, 3), dtype="<f4")
+    if corners == "collinear":
+        pts[:, 0] = [0.0, 100.0, 200.0, 300.0]
+    path = write(tmp_path, f"{corners}.c3d", _patch(raw, at, pts.tobytes()))
+    raises_one_line(ForcePlateError, path, lambda: load_trial(path), "force plate 0", "CORNERS",
+                    "span no plane")
+
+
+# --------------------------------------------------------------------------------------
+# Events
+# --------------------------------------------------------------------------------------
+
+def _rewrite_events(data_dir, tmp_path, name: str, edit) -> object:
+    import ezc3d
+
+    c = ezc3d.c3d(str(data_dir / SOURCE))
+    edit(c)
+    path = tmp_path / name
+    c.write(str(path))
+    return path
+
+
+@pytest.mark.realdata
+@pytest.mark.parametrize("seconds", [math.nan, math.inf, -math.inf, -3.4e38, 3.4e38])
+def test_damaged_event_time(data_dir, tmp_path, seconds):
+    """Found by cli_mutation (event_times): a NaN or infinite event time printed numpy's
+    'invalid value encountered in cast' before the error line."""
+    def edit(c):
+        times = np.array(c["parameters"]["EVENT"]["TIMES"]["value"], dtype=float)
+        times[1, 2] = seconds
+        c["parameters"]["EVENT"]["TIMES"]["value"] = times
+
+    path = _rewrite_events(data_dir, tmp_path, "damaged_event.c3d", edit)
+    msg = raises_one_line(C3DError, path, lambda: load_trial(path), "outside the recording")
+    assert "Foot Off" in msg and "Left" in msg
+
+
+@pytest.mark.realdata
+@pytest.mark.parametrize("used", [math.nan, math.inf, 1e9])
+def test_damaged_event_count(data_dir, tmp_path, used):
+    """A float EVENT:USED of NaN reached int() (ValueError); an infinite one, OverflowError."""
+    def edit(c):  # stored as a float (type 4), as some writers do
+        del c["parameters"]["EVENT"]["USED"]
+        c.add_parameter("EVENT", "USED", np.array([used]))
+
+    path = _rewrite_events(data_dir, tmp_path, "damaged_used.c3d", edit)
+    raises_one_line(C3DError, path, lambda: load_trial(path), "EVENT:USED")
+
+
+@pytest.mark.realdata
+def test_event_times_as_text(data_dir, tmp_path):
+    """EVENT:TIMES stored as characters reached np.asarray(..., float) (ValueError)."""
+    def edit(c):
+        del c["parameters"]["EVENT"]["TIMES"]
+        c.add_parameter("EVENT", "TIMES", ["abc", "def"])
+
+    path = _rewrite_events(data_dir, tmp_path, "text_times.c3d", edit)
+    raises_one_line(C3DError, path, lambda: load_trial(path), "EVENT:TIMES")
