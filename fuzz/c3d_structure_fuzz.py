@@ -81,6 +81,7 @@ def _fuzz_target(libfuzzer_args: list[str]) -> None:
 
 _STAT = re.compile(r"stat::number_of_executed_units:\s*(\d+)")
 _DONE = re.compile(r"Done (\d+) runs in")
+_STATUS = re.compile(r"^#(\d+)\s", re.MULTILINE)
 
 
 def main(argv=None) -> int:
@@ -131,7 +132,8 @@ def main(argv=None) -> int:
                                       stdout=fh, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL)
             runs += 1
             text = log.read_text(errors="replace").split("INFO: Running with entropic power schedule")[-1]
-            stats = _STAT.findall(text) or _DONE.findall(text)
+            # the final stats, or, after a crash (no stats), the last status line's count
+            stats = _STAT.findall(text) or _DONE.findall(text) or _STATUS.findall(text)
             executions += int(stats[-1]) if stats else 0
             if proc.returncode != 0:
                 crashes += 1

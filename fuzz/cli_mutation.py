@@ -155,6 +155,8 @@ def main(argv=None) -> int:
                     help="seeds up to this size (default 500000: the quicker recordings)")
     ap.add_argument("--commands", default=",".join(COMMANDS), help="comma-separated subset")
     ap.add_argument("--max-executions", type=int, default=None)
+    ap.add_argument("--progress", type=int, default=0, metavar="N",
+                    help="print a progress line every N executions (default never)")
     opts = ap.parse_args(argv)
 
     data = opts.data or Path(os.environ.get("ANIMUSCLE_DATA", ROOT.parent / "shared" / "data"))
@@ -208,6 +210,9 @@ def main(argv=None) -> int:
                 print(f"finding: {source.name} [{how}] animuscle {' '.join(args[:1])}: {problems}",
                       file=sys.stderr, flush=True)
             shutil.rmtree(out, ignore_errors=True)
+            if opts.progress and n_exec % opts.progress == 0:
+                print(f"cli_mutation: {n_exec} executions, {n_findings} findings, "
+                      f"{time.monotonic() - t0:.0f} s", flush=True)
     finally:
         shutil.rmtree(scratch, ignore_errors=True)
     elapsed = time.monotonic() - t0

@@ -142,10 +142,12 @@ def bit_flips(raw: bytes, rng: random.Random) -> bytes:
 
 
 def _param_end(raw: bytes) -> int:
+    """Where the parameter section ends, as the file says, within 1..len(raw) (1 for b"")."""
     try:
-        return (raw[0] - 1) * _BLOCK + _BLOCK * raw[(raw[0] - 1) * _BLOCK + 2]
+        end = (raw[0] - 1) * _BLOCK + _BLOCK * raw[(raw[0] - 1) * _BLOCK + 2]
     except IndexError:
-        return min(len(raw), 2 * _BLOCK)
+        end = 2 * _BLOCK
+    return max(1, min(len(raw), end))
 
 
 def truncate(raw: bytes, rng: random.Random) -> bytes:
@@ -364,6 +366,12 @@ def mutate(raw: bytes, rng: random.Random, max_stack: int = 3) -> tuple[bytes, s
     applied = []
     for _ in range(rng.choice([1, 1, 1, 2, max_stack])):
         name = rng.choices(names, weights)[0]
-        raw = MUTATIONS[name](raw, rng) if raw else raw
+        if not raw:
+            break
+        try:
+            raw = MUTATIONS[name](raw, rng)
+        except (ValueError, IndexError, struct.error):
+            # a layout so damaged that this mutator finds nothing to edit: try another one
+            continue
         applied.append(name)
     return raw, "+".join(applied)
