@@ -11,7 +11,7 @@ Each input is written to a scratch file and read by
   than ``--timeout`` s (a hang), or one that needs more than ``--rss-mb`` of memory.
 
 Mutations are libFuzzer's own, half the time, and otherwise the structure-aware ones of
-:mod:`fuzz.mutators` (header and parameter fields, units, plates, events, samples), which reach
+:mod:`mutators` (this folder) (header and parameter fields, units, plates, events, samples), which reach
 past the structure check far more often than byte-level ones. The seed corpus is the C3D files
 under ``$ANIMUSCLE_DATA`` (or ``--data``) up to ``--max-seed-bytes``, linked into a temp folder
 at run time (never copied into the repository); the findings go to ``--findings``.
@@ -44,12 +44,12 @@ def _fuzz_target(libfuzzer_args: list[str]) -> None:
 
     import atheris
 
-    sys.path.insert(0, str(ROOT))
+    # animuscle as installed (or on PYTHONPATH); this folder is sys.path[0], for the mutators
     with atheris.instrument_imports(include=["animuscle"]):
         from animuscle.errors import AnimuscleError
         from animuscle.io.c3d_structure import inspect_c3d
         from animuscle.trial import load_trial
-    from fuzz.mutators import mutate
+    from mutators import mutate
 
     scratch = Path(tempfile.mkdtemp(prefix="animuscle_atheris_"))
     target = scratch / "input.c3d"
@@ -126,10 +126,11 @@ def main(argv=None) -> int:
             args = [f"-max_total_time={left}", f"-timeout={opts.timeout}", f"-rss_limit_mb={opts.rss_mb}",
                     f"-max_len={max_len}", f"-seed={opts.seed + runs}", f"-artifact_prefix={findings}/",
                     "-print_final_stats=1", str(grown), str(seed_dir)]
-            env = {**os.environ, "PYTHONPATH": str(ROOT), "MPLBACKEND": "Agg"}
-            with open(log, "a") as fh:
-                proc = subprocess.run([sys.executable, __file__, "--libfuzzer", *args], env=env,
-                                      stdout=fh, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL)
+            env = {**os.environ, "MPLBACKEND": "Agg"}
+            with open(log, "a") as fh:  # from a scratch folder: the installed animuscle, not the sources
+                proc = subprocess.run([sys.executable, str(Path(__file__).resolve()), "--libfuzzer", *args],
+                                      env=env, cwd=corpus, stdout=fh, stderr=subprocess.STDOUT,
+                                      stdin=subprocess.DEVNULL)
             runs += 1
             text = log.read_text(errors="replace").split("INFO: Running with entropic power schedule")[-1]
             # the final stats, or, after a crash (no stats), the last status line's count

@@ -1,7 +1,7 @@
 """Mutation runner for the whole command line: damaged C3D files through the real CLI.
 
 Each execution takes a C3D file under ``$ANIMUSCLE_DATA`` (or ``--data``), damages it with
-:func:`fuzz.mutators.mutate` (bit flips, truncations, header and parameter edits, zeroed plates,
+:func:`mutators.mutate` (this folder) (bit flips, truncations, header and parameter edits, zeroed plates,
 swapped units, NaN/inf samples, huge counts, broken events), writes it to a scratch folder and runs
 ``python -m animuscle info|validate|analyze|export`` on it in a subprocess, with a timeout. It
 checks the command line's contract (README, issue 19):
@@ -38,10 +38,9 @@ import tempfile
 import time
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parent.parent
-sys.path.insert(0, str(ROOT))
+from mutators import mutate  # this folder is sys.path[0] when run as a script
 
-from fuzz.mutators import mutate  # noqa: E402
+ROOT = Path(__file__).resolve().parent.parent
 
 COMMANDS = ("info", "validate", "analyze", "export")
 _CONTROL = re.compile(r"[\x00-\x08\x0b-\x1f\x7f]")
@@ -169,7 +168,8 @@ def main(argv=None) -> int:
     commands = [c for c in opts.commands.split(",") if c]
     rng = random.Random(opts.seed)
     raw_seeds = {p: p.read_bytes() for p in seeds}
-    env = {**os.environ, "PYTHONPATH": str(ROOT), "MPLBACKEND": "Agg"}
+    # The animuscle that python -m finds from a scratch folder: the installed one (or PYTHONPATH's).
+    env = {**os.environ, "MPLBACKEND": "Agg"}
     env.pop("PYTHONWARNINGS", None)
 
     t0 = time.monotonic()

@@ -120,3 +120,18 @@ def test_event_times_as_text(data_dir, tmp_path):
 
     path = _rewrite_events(data_dir, tmp_path, "text_times.c3d", edit)
     raises_one_line(C3DError, path, lambda: load_trial(path), "EVENT:TIMES")
+
+
+# --------------------------------------------------------------------------------------
+# Header
+# --------------------------------------------------------------------------------------
+
+@pytest.mark.realdata
+@pytest.mark.parametrize("field,offset,fragment", [("scale", 12, "point scale factor"),
+                                                   ("rate", 20, "frame rate")])
+def test_signalling_nan_in_the_header(source, tmp_path, field, offset, fragment):
+    """Found by c3d_structure_fuzz: a signalling NaN (0x7F80FFFF) as the header's scale factor
+    raised numpy's 'invalid value encountered in cast' in the structure check."""
+    raw, _ = source
+    path = write(tmp_path, f"snan_{field}.c3d", _patch(raw, offset, struct.pack("<I", 0x7F80FFFF)))
+    raises_one_line(C3DError, path, lambda: load_trial(path), "corrupted header", fragment, "nan")

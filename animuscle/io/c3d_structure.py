@@ -51,9 +51,12 @@ def _dec_to_ieee(raw: np.ndarray) -> np.ndarray:
 
 
 def _floats(data: bytes, processor: int) -> np.ndarray:
-    if processor == _DEC:
-        return _dec_to_ieee(np.frombuffer(data, np.uint8).reshape(-1, 4)).astype(np.float64)
-    return np.frombuffer(data, "<f4").astype(np.float64)
+    """float32 values (Intel IEEE or DEC) as float64. A signalling NaN is kept as NaN without
+    numpy's cast warning: callers refuse non-finite values by name."""
+    f32 = (_dec_to_ieee(np.frombuffer(data, np.uint8).reshape(-1, 4)) if processor == _DEC
+           else np.frombuffer(data, "<f4"))
+    with np.errstate(invalid="ignore"):
+        return f32.astype(np.float64)
 
 
 def _param_values(p: RawParameter, processor: int):
