@@ -188,15 +188,17 @@ def _plate_frame(where: str, i: int, corners: np.ndarray) -> np.ndarray:
     return np.stack(axes, axis=1)
 
 
-def _computed_wrenches(where: str, params, analogs: np.ndarray, i: int, per_frame: int) -> dict:
+def _computed_wrenches(where: str, params, analogs: np.ndarray, i: int, *,
+                       per_frame: int | None = None) -> dict:
     """Plate i's force, moment about its centre, centre of pressure and free moment, all
     (n_samples, 3) in the file's units and the lab frame, from its analog channels
-    ``analogs`` (n_channels, n_samples; ``per_frame`` samples per point frame), as the C3D
-    force-plate description defines them for types 2 and 4: (F, M_o) = C · channels (C = I
-    for type 2), M = M_o + F × o (o the transducer origin from the plate's centre, plate
-    frame), CoP = (−M_y / F_z, M_x / F_z, 0), free moment T = M + F × CoP, each turned into
-    the lab by the plate's axes R and the centre of pressure moved to the corners' mean.
-    A non-finite analog sample raises ForcePlateError naming the channel and the frame."""
+    ``analogs`` (n_channels, n_samples), as the C3D force-plate description defines them for
+    types 2 and 4: (F, M_o) = C · channels (C = I for type 2), M = M_o + F × o (o the
+    transducer origin from the plate's centre, plate frame), CoP = (−M_y / F_z, M_x / F_z, 0),
+    free moment T = M + F × CoP, each turned into the lab by the plate's axes R and the centre
+    of pressure moved to the corners' mean. A non-finite analog sample raises ForcePlateError
+    naming the channel and the sample (and the point frame, given ``per_frame``, the analog
+    samples per point frame)."""
     p = _plate_parameters(where, params, i)
     if np.any((p["channel"] < 0) | (p["channel"] >= analogs.shape[0])):
         raise ForcePlateError(f"{where}: force plate {i}: FORCE_PLATFORM:CHANNEL names channels "
@@ -208,9 +210,9 @@ def _computed_wrenches(where: str, params, analogs: np.ndarray, i: int, per_fram
         c = int(p["channel"][row])
         labels = strings(parameter(params, "ANALOG", "LABELS"))
         label = f" ({labels[c].strip()!r})" if c < len(labels) else ""
+        frame = f" (point frame {sample // per_frame})" if per_frame else ""
         raise ForcePlateError(f"{where}: force plate {i}: analog channel {c + 1}{label} is "
-                              f"{channels[row, sample]} at analog sample {sample} "
-                              f"(point frame {sample // per_frame})")
+                              f"{channels[row, sample]} at analog sample {sample}{frame}")
     R = _plate_frame(where, i, p["corners"])
     # Overflow (absurd calibration or samples) leaves inf, which plate_samples refuses by name;
     # F_z = 0 leaves the centre of pressure undefined, as in ezc3d.
@@ -259,7 +261,7 @@ def plate_samples(where: str, c, n_frames: int) -> list[dict]:
             if analogs is None:
                 analogs = np.asarray(c["data"]["analogs"], dtype=np.float64)[0]
             per_frame = max(analogs.shape[1] // max(n_header_frames, 1), 1)
-            fp = _computed_wrenches(where, params, analogs, i, per_frame)
+            fp = _computed_wrenches(where, params, analogs, i, per_frame=per_frame)
             pos_unit, force_unit = _point_units(params), _plate_force_units(params)
         else:
             fp = extracted[i]
