@@ -135,3 +135,23 @@ def test_signalling_nan_in_the_header(source, tmp_path, field, offset, fragment)
     raw, _ = source
     path = write(tmp_path, f"snan_{field}.c3d", _patch(raw, offset, struct.pack("<I", 0x7F80FFFF)))
     raises_one_line(C3DError, path, lambda: load_trial(path), "corrupted header", fragment, "nan")
+
+
+# --------------------------------------------------------------------------------------
+# Markers
+# --------------------------------------------------------------------------------------
+
+@pytest.mark.realdata
+def test_absurd_marker_coordinate_names_the_marker_and_frame(data_dir, source, tmp_path):
+    """A damaged point sample (x = 3.4e38 mm, finite and with a valid residual) was taken as a
+    position: the trial then failed on a misleading axes check ("the force plates' normal is
+    the lab Z axis but the markers put the head and pelvis above the feet along +X")."""
+    import ezc3d
+
+    raw, lay = source
+    marker, frame = 3, 40
+    at = lay.data_start + frame * lay.frame_bytes + 16 * marker  # x of the marker's 4 words
+    path = write(tmp_path, "far_marker.c3d", _patch(raw, at, struct.pack("<f", 3.4e38)))
+    label = ezc3d.c3d(str(data_dir / SOURCE))["parameters"]["POINT"]["LABELS"]["value"][marker]
+    raises_one_line(C3DError, path, lambda: load_trial(path), f"marker {label.split(':')[-1]!r}",
+                    f"at frame {frame}", "x = 3.4e+35 m", "POINT:UNITS 'mm'")

@@ -30,6 +30,9 @@ __all__ = ["COMPUTED_PLATE_TYPES", "marker_points", "numbers", "parameter", "pla
 
 _LENGTH_UNITS = {"mm": 1e-3, "cm": 1e-2, "dm": 1e-1, "m": 1.0, "in": 0.0254, "inch": 0.0254}
 _FORCE_UNITS = {"n": 1.0, "kn": 1e3}
+#: m: a marker coordinate farther than this from the laboratory origin is a damaged sample (or a
+#: wrong POINT:UNITS), not a position; the shared recordings stay within 5 m.
+MAX_COORDINATE = 1e3
 #: POINT parameters listing the labels of points that are model outputs, not positions.
 _OUTPUT_TYPES = ("ANGLES", "FORCES", "MOMENTS", "POWERS", "SCALARS", "REACTIONS")
 
@@ -102,7 +105,8 @@ def marker_points(c, where: str) -> tuple[list[str], np.ndarray, np.ndarray]:
     SCALARS, REACTIONS) are left out. A frame of a marker is missing where a coordinate
     is not finite, all three are exactly 0, or its residual is negative. The length unit
     is POINT:UNITS, or, where that is absent or unknown, mm if the 99th percentile of the
-    valid coordinates' magnitudes exceeds 20, else m.
+    valid coordinates' magnitudes exceeds 20, else m. A coordinate beyond
+    :data:`MAX_COORDINATE` raises C3DError naming the marker and the frame.
 
     Returns the labels (without subject prefix, ``"#2"`` appended to a repeated one),
     the positions (n_frames, n_markers, 3) with NaN where missing, and the validity
@@ -141,6 +145,12 @@ def marker_points(c, where: str) -> tuple[list[str], np.ndarray, np.ndarray]:
         factor = 1e-3 if np.percentile(np.abs(pts[valid]), 99) > 20.0 else 1.0
     pts[~valid] = np.nan
     pts *= factor
+    far = np.abs(pts) > MAX_COORDINATE  # NaN compares False
+    if far.any():
+        f, j, k = np.argwhere(far)[0]
+        raise C3DError(f"{where}: marker {labels[j]!r} at frame {f}: {'xyz'[k]} = {pts[f, j, k]:.3g} m, "
+                       f"farther than {MAX_COORDINATE:g} m from the laboratory origin (a damaged "
+                       f"sample, or POINT:UNITS {units[0].strip() if units else '(absent)'!r} wrong)")
     return labels, pts, valid
 
 
