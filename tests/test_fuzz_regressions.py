@@ -13,6 +13,7 @@ import struct
 
 import numpy as np
 import pytest
+from test_cli import assert_one_line_error, run
 from test_trial_bad_input import SOURCE, Layout, raises_one_line, write
 
 from animuscle import C3DError, load_trial
@@ -97,6 +98,21 @@ def test_damaged_event_time(data_dir, tmp_path, seconds):
     path = _rewrite_events(data_dir, tmp_path, "damaged_event.c3d", edit)
     msg = raises_one_line(C3DError, path, lambda: load_trial(path), "outside the recording")
     assert "Foot Off" in msg and "Left" in msg
+
+
+@pytest.mark.realdata
+def test_damaged_event_time_through_the_cli(data_dir, tmp_path):
+    """The same finding as cli_mutation saw it: ``analyze`` printed three stderr lines (numpy's
+    warning and its source line, then the error); now one, and exit 2."""
+    def edit(c):
+        times = np.array(c["parameters"]["EVENT"]["TIMES"]["value"], dtype=float)
+        times[1, 0] = -math.inf
+        c["parameters"]["EVENT"]["TIMES"]["value"] = times
+
+    path = _rewrite_events(data_dir, tmp_path, "damaged_event.c3d", edit)
+    proc = run("info", path, "--json")
+    assert_one_line_error(proc, str(path), "outside the recording")
+    assert proc.stdout == ""
 
 
 @pytest.mark.realdata
