@@ -58,6 +58,20 @@ def test_nonfinite_analog_sample_names_the_channel_and_frame(source, tmp_path, v
 
 
 @pytest.mark.realdata
+def test_absurd_plate_force_names_the_plate_and_frame(source, tmp_path):
+    """Found by cli_mutation (nonfinite_samples writing 3.4e38 into analog samples): a finite but
+    absurd plate force (1.7e38 N) was loaded as measured, and validate then printed numpy's
+    warnings ('invalid value encountered in divide', 'Mean of empty slice') at exit 0."""
+    raw, lay = source
+    channel = _int16(raw, lay, "FORCE_PLATFORM", "CHANNEL") - 1
+    frame = 22
+    at = lay.data_start + frame * lay.frame_bytes + 16 * lay.n_points + 4 * channel
+    path = write(tmp_path, "huge_force.c3d", _patch(raw, at, struct.pack("<f", 3.4e38)))
+    raises_one_line(ForcePlateError, path, lambda: load_trial(path), "force plate 0", "beyond 100000 N",
+                    f"(point frame {frame})")
+
+
+@pytest.mark.realdata
 @pytest.mark.parametrize("corners", ["coincident", "collinear"])
 def test_degenerate_plate_corners(source, tmp_path, corners):
     """Corners spanning no plane gave the plate NaN axes (a divide warning) before an error."""

@@ -33,6 +33,11 @@ _FORCE_UNITS = {"n": 1.0, "kn": 1e3}
 #: m: a marker coordinate farther than this from the laboratory origin is a damaged sample (or a
 #: wrong POINT:UNITS), not a position; the shared recordings stay within 5 m.
 MAX_COORDINATE = 1e3
+#: N and N·m: a plate force or moment (about the plate's centre) beyond these is a damaged sample
+#: or calibration, not a measurement (plates are rated for tens of kN; the shared recordings stay
+#: within 1.1 kN and 280 N·m).
+MAX_PLATE_FORCE = 1e5
+MAX_PLATE_MOMENT = 1e5
 #: POINT parameters listing the labels of points that are model outputs, not positions.
 _OUTPUT_TYPES = ("ANGLES", "FORCES", "MOMENTS", "POWERS", "SCALARS", "REACTIONS")
 
@@ -255,7 +260,8 @@ def plate_samples(where: str, c, n_frames: int) -> list[dict]:
     plate's centre), cop (m) and free_moment (N·m), each (n_frames * k, 3), corners (4, 3)
     m, k, the number of analog samples per point frame (from the header's frame count),
     and index, the 0-based plate number. The force is the one the plate measures, not yet
-    signed as the force on the body.
+    signed as the force on the body. Non-finite forces, moments or corners, and forces or
+    moments beyond :data:`MAX_PLATE_FORCE` / :data:`MAX_PLATE_MOMENT`, raise ForcePlateError.
     """
     params = c["parameters"]
     points = c["header"]["points"]
@@ -297,6 +303,14 @@ def plate_samples(where: str, c, n_frames: int) -> list[dict]:
         if not (np.isfinite(sample["force"]).all() and np.isfinite(sample["moment"]).all()
                 and np.isfinite(sample["corners"]).all()):
             raise ForcePlateError(f"{where}: force plate {i} has non-finite force, moment or corners")
+        for key, limit, unit in (("force", MAX_PLATE_FORCE, "N"), ("moment", MAX_PLATE_MOMENT, "N·m")):
+            beyond = np.abs(sample[key]) > limit
+            if beyond.any():
+                s, axis = np.argwhere(beyond)[0]
+                raise ForcePlateError(
+                    f"{where}: force plate {i}: {key} {'xyz'[axis]} = {sample[key][s, axis]:.3g} {unit} at "
+                    f"analog sample {s} (point frame {s // k}), beyond {limit:g} {unit}: a damaged "
+                    "sample or calibration (ANALOG:SCALE, FORCE_PLATFORM:CAL_MATRIX, units)")
         out.append(sample)
     return out
 
