@@ -30,6 +30,14 @@ __all__ = ["COMPUTED_PLATE_TYPES", "marker_points", "numbers", "parameter", "pla
 
 _LENGTH_UNITS = {"mm": 1e-3, "cm": 1e-2, "dm": 1e-1, "m": 1.0, "in": 0.0254, "inch": 0.0254}
 _FORCE_UNITS = {"n": 1.0, "kn": 1e3}
+#: m: a marker coordinate farther than this from the laboratory origin is a damaged sample (or a
+#: wrong POINT:UNITS), not a position; the shared recordings stay within 5 m.
+MAX_COORDINATE = 1e3
+#: N and N·m: a plate force or moment (about the plate's centre) beyond these is a damaged sample
+#: or calibration, not a measurement (plates are rated for tens of kN; the shared recordings stay
+#: within 1.1 kN and 280 N·m).
+MAX_PLATE_FORCE = 1e5
+MAX_PLATE_MOMENT = 1e5
 #: POINT parameters listing the labels of points that are model outputs, not positions.
 _OUTPUT_TYPES = ("ANGLES", "FORCES", "MOMENTS", "POWERS", "SCALARS", "REACTIONS")
 
@@ -102,7 +110,8 @@ def marker_points(c, where: str) -> tuple[list[str], np.ndarray, np.ndarray]:
     SCALARS, REACTIONS) are left out. A frame of a marker is missing where a coordinate
     is not finite, all three are exactly 0, or its residual is negative. The length unit
     is POINT:UNITS, or, where that is absent or unknown, mm if the 99th percentile of the
-    valid coordinates' magnitudes exceeds 20, else m.
+    valid coordinates' magnitudes exceeds 20, else m. A coordinate beyond
+    :data:`MAX_COORDINATE` raises C3DError naming the marker and the frame.
 
     Returns the labels (without subject prefix, ``"#2"`` appended to a repeated one),
     the positions (n_frames, n_markers, 3) with NaN where missing, and the validity
@@ -141,6 +150,12 @@ def marker_points(c, where: str) -> tuple[list[str], np.ndarray, np.ndarray]:
         factor = 1e-3 if np.percentile(np.abs(pts[valid]), 99) > 20.0 else 1.0
     pts[~valid] = np.nan
     pts *= factor
+    far = np.abs(pts) > MAX_COORDINATE  # NaN compares False
+    if far.any():
+        f, j, k = np.argwhere(far)[0]
+        raise C3DError(f"{where}: marker {labels[j]!r} at frame {f}: {'xyz'[k]} = {pts[f, j, k]:.3g} m, "
+                       f"farther than {MAX_COORDINATE:g} m from the laboratory origin (a damaged "
+                       f"sample, or POINT:UNITS {units[0].strip() if units else '(absent)'!r} wrong)")
     return labels, pts, valid
 
 
@@ -172,32 +187,53 @@ def _plate_parameters(where: str, params, i: int) -> dict:
     return {"type": kind, "channel": channel, "corners": corners, "origin": origin, "cal": cal}
 
 
-def _plate_frame(corners: np.ndarray) -> np.ndarray:
+def _plate_frame(where: str, i: int, corners: np.ndarray) -> np.ndarray:
     """The plate's axes in the lab (3, 3), columns x, y, z: x from corner 2 to corner 1, y towards
-    corner 1 from corner 4 made orthogonal, z = x × y (the C3D corner order)."""
+    corner 1 from corner 4 made orthogonal, z = x × y (the C3D corner order). Raises
+    ForcePlateError when the corners span no plane (coincident or collinear)."""
     x = corners[0] - corners[1]
     y = corners[0] - corners[3]
-    z = np.cross(x, y)
-    y = np.cross(z, x)
-    return np.stack([v / np.linalg.norm(v) for v in (x, y, z)], axis=1)
+    with np.errstate(all="ignore"):
+        z = np.cross(x, y)
+        y = np.cross(z, x)
+        axes = [v / np.linalg.norm(v) for v in (x, y, z)]
+    if not np.isfinite(axes).all():
+        raise ForcePlateError(f"{where}: force plate {i}: FORCE_PLATFORM:CORNERS span no plane "
+                              f"(corners {corners.tolist()})")
+    return np.stack(axes, axis=1)
 
 
-def _computed_wrenches(where: str, params, analogs: np.ndarray, i: int) -> dict:
+def _computed_wrenches(where: str, params, analogs: np.ndarray, i: int, *,
+                       per_frame: int | None = None) -> dict:
     """Plate i's force, moment about its centre, centre of pressure and free moment, all
     (n_samples, 3) in the file's units and the lab frame, from its analog channels
-    ``analogs`` (n_channels, n_samples), as the C3D force-plate description defines them
-    for types 2 and 4: (F, M_o) = C · channels (C = I for type 2), M = M_o + F × o (o the
+    ``analogs`` (n_channels, n_samples), as the C3D force-plate description defines them for
+    types 2 and 4: (F, M_o) = C · channels (C = I for type 2), M = M_o + F × o (o the
     transducer origin from the plate's centre, plate frame), CoP = (−M_y / F_z, M_x / F_z, 0),
-    free moment T = M + F × CoP, each turned into the lab by the plate's axes R and the
-    centre of pressure moved to the corners' mean."""
+    free moment T = M + F × CoP, each turned into the lab by the plate's axes R and the centre
+    of pressure moved to the corners' mean. A non-finite analog sample raises ForcePlateError
+    naming the channel and the sample (and the point frame, given ``per_frame``, the analog
+    samples per point frame)."""
     p = _plate_parameters(where, params, i)
     if np.any((p["channel"] < 0) | (p["channel"] >= analogs.shape[0])):
         raise ForcePlateError(f"{where}: force plate {i}: FORCE_PLATFORM:CHANNEL names channels "
                               f"{(p['channel'] + 1).tolist()}, the file has {analogs.shape[0]}")
-    data = p["cal"] @ analogs[p["channel"]]                               # (6, n)
-    force, moment = data[:3], data[3:] + np.cross(data[:3], p["origin"], axis=0)
-    R = _plate_frame(p["corners"])
-    with np.errstate(divide="ignore", invalid="ignore"):  # undefined where F_z = 0, as in ezc3d
+    channels = analogs[p["channel"]]
+    bad = ~np.isfinite(channels)
+    if bad.any():  # a damaged sample: name it rather than let NaN run through the matrix product
+        row, sample = np.argwhere(bad)[0]
+        c = int(p["channel"][row])
+        labels = strings(parameter(params, "ANALOG", "LABELS"))
+        label = f" ({labels[c].strip()!r})" if c < len(labels) else ""
+        frame = f" (point frame {sample // per_frame})" if per_frame else ""
+        raise ForcePlateError(f"{where}: force plate {i}: analog channel {c + 1}{label} is "
+                              f"{channels[row, sample]} at analog sample {sample}{frame}")
+    R = _plate_frame(where, i, p["corners"])
+    # Overflow (absurd calibration or samples) leaves inf, which plate_samples refuses by name;
+    # F_z = 0 leaves the centre of pressure undefined, as in ezc3d.
+    with np.errstate(all="ignore"):
+        data = p["cal"] @ channels                                            # (6, n)
+        force, moment = data[:3], data[3:] + np.cross(data[:3], p["origin"], axis=0)
         cop = np.stack([-moment[1] / force[2], moment[0] / force[2], np.zeros(force.shape[1])])
         free = moment + np.cross(force, cop, axis=0)
         return {"force": (R @ force).T, "moment": (R @ moment).T,
@@ -224,7 +260,8 @@ def plate_samples(where: str, c, n_frames: int) -> list[dict]:
     plate's centre), cop (m) and free_moment (N·m), each (n_frames * k, 3), corners (4, 3)
     m, k, the number of analog samples per point frame (from the header's frame count),
     and index, the 0-based plate number. The force is the one the plate measures, not yet
-    signed as the force on the body.
+    signed as the force on the body. Non-finite forces, moments or corners, and forces or
+    moments beyond :data:`MAX_PLATE_FORCE` / :data:`MAX_PLATE_MOMENT`, raise ForcePlateError.
     """
     params = c["parameters"]
     points = c["header"]["points"]
@@ -239,7 +276,8 @@ def plate_samples(where: str, c, n_frames: int) -> list[dict]:
         if kind in COMPUTED_PLATE_TYPES:
             if analogs is None:
                 analogs = np.asarray(c["data"]["analogs"], dtype=np.float64)[0]
-            fp = _computed_wrenches(where, params, analogs, i)
+            per_frame = max(analogs.shape[1] // max(n_header_frames, 1), 1)
+            fp = _computed_wrenches(where, params, analogs, i, per_frame=per_frame)
             pos_unit, force_unit = _point_units(params), _plate_force_units(params)
         else:
             fp = extracted[i]
@@ -265,6 +303,14 @@ def plate_samples(where: str, c, n_frames: int) -> list[dict]:
         if not (np.isfinite(sample["force"]).all() and np.isfinite(sample["moment"]).all()
                 and np.isfinite(sample["corners"]).all()):
             raise ForcePlateError(f"{where}: force plate {i} has non-finite force, moment or corners")
+        for key, limit, unit in (("force", MAX_PLATE_FORCE, "N"), ("moment", MAX_PLATE_MOMENT, "N·m")):
+            beyond = np.abs(sample[key]) > limit
+            if beyond.any():
+                s, axis = np.argwhere(beyond)[0]
+                raise ForcePlateError(
+                    f"{where}: force plate {i}: {key} {'xyz'[axis]} = {sample[key][s, axis]:.3g} {unit} at "
+                    f"analog sample {s} (point frame {s // k}), beyond {limit:g} {unit}: a damaged "
+                    "sample or calibration (ANALOG:SCALE, FORCE_PLATFORM:CAL_MATRIX, units)")
         out.append(sample)
     return out
 
