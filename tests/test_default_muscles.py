@@ -21,7 +21,7 @@ from animuscle.muscles import path_geometry
 from animuscle.muscles.emg import DEFAULT_MUSCLES
 from animuscle.muscles.sagittal import default_muscle_set, sagittal_body_kinematics
 from animuscle.skeleton.model import COORDINATES
-from tests.models import random_model
+from models import random_model
 
 GAIT10 = "opensim_models/Gait10dof18musc/gait10dof18musc.osim"
 OPENSIM_NAME = {"iliopsoas": "iliopsoas", "gluteus_maximus": "glut_max", "hamstrings": "hamstrings",
