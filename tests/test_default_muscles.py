@@ -13,6 +13,7 @@ from dataclasses import replace
 import numpy as np
 import opensim as osim
 import pytest
+from models import random_model
 
 from animuscle.errors import ModelError
 from animuscle.io.osim import read_osim
@@ -21,7 +22,6 @@ from animuscle.muscles import path_geometry
 from animuscle.muscles.emg import DEFAULT_MUSCLES
 from animuscle.muscles.sagittal import default_muscle_set, sagittal_body_kinematics
 from animuscle.skeleton.model import COORDINATES
-from models import random_model
 
 GAIT10 = "opensim_models/Gait10dof18musc/gait10dof18musc.osim"
 OPENSIM_NAME = {"iliopsoas": "iliopsoas", "gluteus_maximus": "glut_max", "hamstrings": "hamstrings",
