@@ -128,20 +128,20 @@ def _command(*args) -> list[str]:
 
 
 def _env() -> dict:
-    env = dict(os.environ)
-    env["PYTHONPATH"] = os.pathsep.join([str(Path(__file__).resolve().parents[1]),
-                                         env.get("PYTHONPATH", "")])
-    return env
+    """The test's own environment: the subprocesses import the animuscle it imports (the
+    installed package, or the source tree where PYTHONPATH names it)."""
+    return dict(os.environ)
 
 
 @pytest.mark.realdata
 def test_sigkill_then_resume_loses_nothing(data_dir, tmp_path):
     """Kill the batch (and its workers) with SIGKILL as soon as the first clip is in place; the
     resumed batch keeps that clip as it was and completes the others; no temporary folder stays."""
-    files = sorted((data_dir / SM).glob("*/dynamic/*_C4_*.c3d"))[:6]
+    files = sorted(p.resolve() for p in (data_dir / SM).glob("*/dynamic/*_C4_*.c3d"))[:6]
     out = tmp_path / "out"
     proc = subprocess.Popen(_command(*files, "-o", out, "--workers", "1", "--quiet"), env=_env(),
-                            start_new_session=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+                            cwd=tmp_path, start_new_session=True, stdout=subprocess.DEVNULL,
+                            stderr=subprocess.DEVNULL)
     clips = out / "clips"
     deadline = time.monotonic() + 120
     while time.monotonic() < deadline and not any(
@@ -153,7 +153,7 @@ def test_sigkill_then_resume_loses_nothing(data_dir, tmp_path):
     assert finished, "no clip finished within the deadline"
     stamps = {p: p.stat().st_mtime_ns for d in finished for p in d.iterdir()}
     done = subprocess.run(_command(*files, "-o", out, "--workers", "1", "--resume", "--json"), env=_env(),
-                          capture_output=True, text=True, timeout=600)
+                          cwd=tmp_path, capture_output=True, text=True, timeout=600)
     assert done.returncode == 0, done.stderr
     report = _strict(done.stdout)
     assert report["clips"] == len(files) and report["skipped"] >= len(finished)
@@ -170,20 +170,23 @@ def _free_port() -> int:
 
 @pytest.mark.realdata
 def test_a_separate_scheduler_gives_the_same_summary(data_dir, tmp_path):
-    files = [data_dir / t for t in TRIALS[:2]]
+    files = [(data_dir / t).resolve() for t in TRIALS[:2]]
     local = subprocess.run(_command(*files, "-o", tmp_path / "local", "--workers", "1", "--quiet"),
-                           env=_env(), capture_output=True, text=True, timeout=600)
+                           env=_env(), cwd=tmp_path, capture_output=True, text=True, timeout=600)
     assert local.returncode == 0, local.stderr
     address = f"tcp://127.0.0.1:{_free_port()}"
     scheduler = subprocess.Popen([sys.executable, "-m", "distributed.cli.dask_scheduler", "--host",
                                   "127.0.0.1", "--port", address.rsplit(":", 1)[1], "--no-dashboard"],
-                                 env=_env(), stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+                                 env=_env(), cwd=tmp_path, stdout=subprocess.DEVNULL,
+                                 stderr=subprocess.DEVNULL)
     worker = subprocess.Popen([sys.executable, "-m", "distributed.cli.dask_worker", address,
                                "--nthreads", "1", "--nworkers", "1", "--no-dashboard"],
-                              env=_env(), stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+                              env=_env(), cwd=tmp_path, stdout=subprocess.DEVNULL,
+                              stderr=subprocess.DEVNULL)
     try:
         remote = subprocess.run(_command(*files, "-o", tmp_path / "remote", "--scheduler", address,
-                                         "--quiet"), env=_env(), capture_output=True, text=True, timeout=600)
+                                         "--quiet"), env=_env(), cwd=tmp_path, capture_output=True,
+                                text=True, timeout=600)
         assert remote.returncode == 0, remote.stderr
     finally:
         for p in (worker, scheduler):

@@ -74,7 +74,7 @@ def _compare(model, walk, tmp_path, capsys):
 
 
 def test_static_optimization_matches_opensim(data_dir, tmp_path, capsys):
-    walk = data_dir / WALK
+    walk = (data_dir / WALK).resolve()  # OpenSim resolves the loads' data file from its own folder
     rows, table = _compare(walk / MODEL, walk, tmp_path, capsys)
     assert min(r for r, _, _ in rows.values()) >= MIN_R, table
     assert max(abs(d) for _, d, _ in rows.values()) <= MAX_PEAK_DIFFERENCE, table
